@@ -1,0 +1,118 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Adaptive observer control, section 4.2, eqs. (30)-(36).
+
+Per joint the plant is x_dot = A x + B (theta^T f + g) with x = [q, q_dot],
+A = [[0, 1], [0, 0]], B = [0, 1]^T::
+
+    phi: theta = [alpha_s, alpha_f, alpha_m],  f = [-phi, -phi_dot, u1] / (M ell^2),
+         g = -2 ell_dot phi_dot / ell - g sin(phi) / ell
+    ell: theta = [k_s, k_f, k_m],              f = [-ell, -ell_dot, u2] / M,
+         g = phi_dot^2 ell + g cos(phi)
+
+The observer (31) uses K = diag(l, l), so A_k = A - K is Hurwitz, and (32) is
+theta_hat_dot = -Gamma f B^T P e with e = x_hat - x and A_k^T P + P A_k = -I. Unlike
+(33)-(34) the regressor keeps its 1/(M ell^2) (and 1/M) factor. Estimates are projected onto
+ModelBounds so the law (35)-(36) never divides by a vanishing gain estimate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+import math
+
+import numpy as np
+import scipy.linalg
+
+from debc_ros.core.controllers.base import Controller, DEFAULT_BOUNDS, JointLoop, pd_loop, State
+from debc_ros.core.controllers.computed_torque import nominal_inverse, TRACKING_GAINS
+from debc_ros.core.params import ParamSpec
+from debc_ros.core.reference import ReferenceSample
+
+_NAMES = ('alpha_s', 'alpha_f', 'alpha_m', 'k_s', 'k_f', 'k_m')
+
+
+class AdaptiveObserver(Controller):
+    """Certainty-equivalence computed torque with parameters from an adaptive observer."""
+
+    name = 'adaptive'
+    diagnostic_labels = tuple(n + '_hat' for n in _NAMES)
+    PARAMETERS = TRACKING_GAINS + (
+        ParamSpec('observer_gain', 20.0, 'observer gain l of K = diag(l, l) (1/s)', 1.0e-3, 1.0e4),
+        ParamSpec('gamma_stiffness', 2.0, 'adaptation gain of alpha_s and k_s', 0.0, 1.0e6),
+        ParamSpec('gamma_friction', 2.0, 'adaptation gain of alpha_f and k_f', 0.0, 1.0e6),
+        ParamSpec('gamma_input', 0.2, 'adaptation gain of alpha_m and k_m', 0.0, 1.0e6),
+    )
+    PRESETS = {'tuned': {}}
+
+    def configure(self) -> None:
+        g = self.gains
+        lo = g['observer_gain']
+        a_k = np.array([[-lo, 1.0], [0.0, -lo]])
+        p = scipy.linalg.solve_continuous_lyapunov(a_k.T, -np.eye(2))
+        self._p21, self._p22 = float(p[1, 0]), float(p[1, 1])
+        self._rates = (g['gamma_stiffness'], g['gamma_friction'], g['gamma_input'])
+        b = DEFAULT_BOUNDS
+        self._box = (b.alpha_s, b.alpha_f, b.alpha_m, b.k_s, b.k_f, b.k_m)
+        if not hasattr(self, '_theta'):
+            m = self.model
+            self._theta = [m.alpha_s, m.alpha_f, m.alpha_m, m.k_s, m.k_f, m.k_m]
+            self._x_hat = [0.0, 0.0, 1.0, 0.0]
+        self._diagnostics = tuple(self._theta)
+
+    def estimated_model(self):
+        t = self._theta
+        return replace(self.model, alpha_s=t[0], alpha_f=t[1], alpha_m=t[2],
+                       k_s=t[3], k_f=t[4], k_m=t[5])
+
+    def reset(self, t, x, ref, u_prev=None) -> None:
+        self._x_hat = list(x)
+
+    def update(self, t: float, x: State, ref: ReferenceSample) -> tuple[float, float]:
+        g = self.gains
+        th = self._theta
+        model = self.estimated_model()
+        v1 = ref.q_ddot[0] - g['k1'] * (x[1] - ref.q_dot[0]) - g['k2'] * (x[0] - ref.q[0])
+        v2 = ref.q_ddot[1] - g['k3'] * (x[3] - ref.q_dot[1]) - g['k4'] * (x[2] - ref.q[1])
+        u1, u2 = nominal_inverse(model, x, v1, v2)
+
+        phi, phi_dot, ell, ell_dot = x
+        grav, mass = self.model.gravity, self.model.mass
+        m_ell2 = mass * ell * ell
+        regressors = ((-phi / m_ell2, -phi_dot / m_ell2, u1 / m_ell2),
+                      (-ell / mass, -ell_dot / mass, u2 / mass))
+        known = (-2.0 * ell_dot * phi_dot / ell - grav * math.sin(phi) / ell,
+                 phi_dot * phi_dot * ell + grav * math.cos(phi))
+        lo, dt, xh = g['observer_gain'], self.period, self._x_hat
+        for j in range(2):
+            f = regressors[j]
+            q_hat, rate_hat = xh[2 * j], xh[2 * j + 1]
+            eq, erate = q_hat - x[2 * j], rate_hat - x[2 * j + 1]
+            accel = th[3 * j] * f[0] + th[3 * j + 1] * f[1] + th[3 * j + 2] * f[2] + known[j]
+            xh[2 * j] = q_hat + dt * (rate_hat - lo * eq)
+            xh[2 * j + 1] = rate_hat + dt * (accel - lo * erate)
+            s = self._p21 * eq + self._p22 * erate
+            for k in range(3):
+                n = 3 * j + k
+                lower, upper = self._box[n]
+                value = th[n] - dt * self._rates[k] * f[k] * s
+                th[n] = lower if value < lower else (upper if value > upper else value)
+        self._diagnostics = tuple(th)
+        return u1, u2
+
+    def loop_model(self, x: State, ref: ReferenceSample) -> tuple[JointLoop, JointLoop]:
+        g, b, model = self.gains, DEFAULT_BOUNDS, self.estimated_model()
+        return (pd_loop(g['k2'], g['k1'], b.model_gain_ratio(model, 0)),
+                pd_loop(g['k4'], g['k3'], b.model_gain_ratio(model, 1)))

@@ -1,0 +1,144 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The controller interface every tracking law implements.
+
+A controller is called once per sample period period (s) with the measured state
+x = [phi, phi_dot, ell, ell_dot] and a ReferenceSample, returns (u1, u2) (A) and then
+advances its own internal states by one period (forward in time, at its own rate). It never sees
+the plant's true parameters: model-based laws get the nominal ArmParameters.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any, ClassVar, Mapping
+
+import numpy as np
+
+from debc_ros.core.model import ArmParameters, NOMINAL_PARAMETERS
+from debc_ros.core.params import ParamSpec, validate_all
+from debc_ros.core.reference import ReferenceSample
+
+State = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class JointLoop:
+    """Linearised feedback of one joint for the sampled-data check.
+
+    The controller is xc_dot = A xc + B y, u = C xc + D y with y = [e, e_dot] and
+    the plant is e_ddot = g u for an input gain g in gain_range (the true gain in
+    units of the controller's own output, over the stated uncertainty and the workspace).
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    gain_range: tuple[float, float]
+
+
+class Controller(ABC):
+    """Base of all tracking laws; see the module docstring for the calling convention."""
+
+    name: ClassVar[str]
+    diagnostic_labels: ClassVar[tuple[str, ...]]
+    PARAMETERS: ClassVar[tuple[ParamSpec, ...]]
+    PRESETS: ClassVar[Mapping[str, Mapping[str, Any]]] = {}
+
+    def __init__(self, period: float, model: ArmParameters = NOMINAL_PARAMETERS,
+                 **gains: Any) -> None:
+        if not period > 0.0:
+            msg = f'controller period must be > 0 s, got {period!r}'
+            raise ValueError(msg)
+        self.period = float(period)
+        self.model = model
+        self.gains = validate_all(self.PARAMETERS, gains)
+        self.configure()
+        self._diagnostics: tuple[float, ...] = (0.0,) * len(self.diagnostic_labels)
+
+    @classmethod
+    def from_preset(cls, preset: str, period: float, model: ArmParameters = NOMINAL_PARAMETERS,
+                    **overrides: Any) -> Controller:
+        if preset not in cls.PRESETS:
+            msg = f'{cls.name} has no preset {preset!r}; known: {", ".join(cls.PRESETS)}'
+            raise ValueError(msg)
+        return cls(period, model, **{**cls.PRESETS[preset], **overrides})
+
+    def configure(self) -> None:
+        """Derive internal constants from self.gains; called again after a gain change."""
+
+    @abstractmethod
+    def reset(self, t: float, x: State, ref: ReferenceSample,
+              u_prev: tuple[float, float] | None = None) -> None:
+        """(Re)start from the current state; u_prev is the last applied input, if any."""
+
+    @abstractmethod
+    def update(self, t: float, x: State, ref: ReferenceSample) -> tuple[float, float]:
+        """Compute the input for this sample, then advance internal states by one period."""
+
+    @abstractmethod
+    def loop_model(self, x: State, ref: ReferenceSample) -> tuple[JointLoop, JointLoop]:
+        """Linearised per-joint feedback at this operating point, for the sampled-data check."""
+
+    @property
+    def diagnostics(self) -> tuple[float, ...]:
+        """Values named by diagnostic_labels, from the latest update."""
+        return self._diagnostics
+
+    def set_gains(self, **changes: Any) -> None:
+        """Apply validated gain changes; internal states are kept."""
+        self.gains = validate_all(self.PARAMETERS, {**self.gains, **changes})
+        self.configure()
+
+
+def pd_loop(kp: float, kd: float, gain_range: tuple[float, float]) -> JointLoop:
+    """A static u = -kp e - kd e_dot loop."""
+    return JointLoop(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)),
+                     np.array([[-kp, -kd]]), gain_range)
+
+
+@dataclass(frozen=True)
+class ModelBounds:
+    """Stated uncertainty: intervals that contain the true coefficients (section 5's and more).
+
+    The sliding mode design and the sampled-data check use them; the nominal model and the true
+    plant both lie inside.
+    """
+
+    alpha_m: tuple[float, float] = (0.3, 1.2)
+    alpha_s: tuple[float, float] = (0.3, 1.2)
+    alpha_f: tuple[float, float] = (0.3, 1.2)
+    k_m: tuple[float, float] = (0.3, 1.2)
+    k_s: tuple[float, float] = (0.3, 1.2)
+    k_f: tuple[float, float] = (0.3, 1.2)
+    ell: tuple[float, float] = (0.7, 1.3)
+
+    def unit_gain_range(self, mass: float, joint: int) -> tuple[float, float]:
+        """Range of ``d q_ddot / d u`` of the true arm: what a model-free law faces."""
+        if joint == 0:
+            return (self.alpha_m[0] / (mass * self.ell[1] ** 2),
+                    self.alpha_m[1] / (mass * self.ell[0] ** 2))
+        return self.k_m[0] / mass, self.k_m[1] / mass
+
+    def model_gain_ratio(self, model: ArmParameters, joint: int) -> tuple[float, float]:
+        """True input gain over the model's: what a law that inverts the model faces."""
+        lo, hi = self.alpha_m if joint == 0 else self.k_m
+        nominal = model.alpha_m if joint == 0 else model.k_m
+        return lo / nominal, hi / nominal
+
+
+DEFAULT_BOUNDS = ModelBounds()

@@ -1,0 +1,67 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Computed torque, eq. (12), with the nominal model: the baseline the paper starts from."""
+
+from __future__ import annotations
+
+import math
+
+from debc_ros.core.controllers.base import Controller, DEFAULT_BOUNDS, JointLoop, pd_loop, State
+from debc_ros.core.params import ParamSpec
+from debc_ros.core.reference import ReferenceSample
+
+TRACKING_GAINS = (
+    ParamSpec('k1', 16.0, 'phi error-rate gain (1/s)', 0.0, 1.0e4),
+    ParamSpec('k2', 64.0, 'phi error gain (1/s^2)', 0.0, 1.0e6),
+    ParamSpec('k3', 16.0, 'ell error-rate gain (1/s)', 0.0, 1.0e4),
+    ParamSpec('k4', 64.0, 'ell error gain (1/s^2)', 0.0, 1.0e6),
+)
+
+
+def nominal_inverse(model, x: State, v1: float, v2: float) -> tuple[float, float]:
+    """Inputs that give accelerations (v1, v2) if the arm were the nominal model, no d."""
+    phi, phi_dot, ell, ell_dot = x
+    m_ell2 = model.mass * ell * ell
+    u1 = m_ell2 / model.alpha_m * (
+        v1 + (model.alpha_f / m_ell2 + 2.0 * ell_dot / ell) * phi_dot
+        + model.alpha_s / m_ell2 * phi + model.gravity / ell * math.sin(phi))
+    u2 = model.mass / model.k_m * (
+        v2 + model.k_f / model.mass * ell_dot + (model.k_s / model.mass - phi_dot * phi_dot) * ell
+        - model.gravity * math.cos(phi))
+    return u1, u2
+
+
+class ComputedTorque(Controller):
+    """Feedback linearisation with the nominal model; no disturbance rejection."""
+
+    name = 'computed_torque'
+    diagnostic_labels = ('qdd_cmd_phi', 'qdd_cmd_ell')
+    PARAMETERS = TRACKING_GAINS
+    PRESETS = {'paper': {}}
+
+    def reset(self, t, x, ref, u_prev=None) -> None:
+        pass
+
+    def update(self, t: float, x: State, ref: ReferenceSample) -> tuple[float, float]:
+        g = self.gains
+        v1 = ref.q_ddot[0] - g['k1'] * (x[1] - ref.q_dot[0]) - g['k2'] * (x[0] - ref.q[0])
+        v2 = ref.q_ddot[1] - g['k3'] * (x[3] - ref.q_dot[1]) - g['k4'] * (x[2] - ref.q[1])
+        self._diagnostics = (v1, v2)
+        return nominal_inverse(self.model, x, v1, v2)
+
+    def loop_model(self, x: State, ref: ReferenceSample) -> tuple[JointLoop, JointLoop]:
+        g = self.gains
+        return (pd_loop(g['k2'], g['k1'], DEFAULT_BOUNDS.model_gain_ratio(self.model, 0)),
+                pd_loop(g['k4'], g['k3'], DEFAULT_BOUNDS.model_gain_ratio(self.model, 1)))

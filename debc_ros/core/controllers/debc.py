@@ -1,0 +1,171 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Disturbance-estimation-based tracking control, sections 2, 3.2, 4.4 and 5.3.
+
+Per joint, with E = [e, e_dot] (e = q - q_d) and the lumped form q_ddot = u + w::
+
+    u      = q_d_ddot - k_p_dot e_dot - k_p e - w_hat            (19), signs as in (12)
+    w_hat  = w_hat_o + K_o E                                     (26), sign fixed
+    d/dt w_hat_o = gamma B^T P E                                 (25), sign fixed
+    A_d^T P + P A_d = -Q,   K_o A_d + gamma B^T P = 0            design equations
+
+The second design equation makes the estimation error e_w = w - w_hat obey
+e_w_dot = -lambda e_w + w_dot with lambda = K_o B = gamma q11 / (2 k_p^2): the estimator
+is a first-order filter of bandwidth lambda, decoupled from the tracking loop (derivation and
+Lyapunov argument in docs/derivation.md). The law uses only the tracking error and its rate.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+from debc_ros.core.controllers.base import Controller, DEFAULT_BOUNDS, JointLoop, State
+from debc_ros.core.controllers.computed_torque import TRACKING_GAINS
+from debc_ros.core.params import ParamSpec
+from debc_ros.core.reference import ReferenceSample
+
+B = np.array([[0.0], [1.0]])
+
+
+def tracking_matrix(k_rate: float, k_pos: float) -> np.ndarray:
+    """A_d of (21) for one joint."""
+    return np.array([[0.0, 1.0], [-k_pos, -k_rate]])
+
+
+def lyapunov_p(k_rate: float, k_pos: float, q: np.ndarray) -> np.ndarray:
+    """P with A_d^T P + P A_d = -Q."""
+    a_d = tracking_matrix(k_rate, k_pos)
+    p = scipy.linalg.solve_continuous_lyapunov(a_d.T, -np.asarray(q, dtype=float))
+    return 0.5 * (p + p.T)
+
+
+def correction_gain(k_rate: float, k_pos: float, p: np.ndarray, gamma: float) -> np.ndarray:
+    """K_o solving K_o A_d + gamma B^T P = 0."""
+    a_d = tracking_matrix(k_rate, k_pos)
+    return -gamma * (B.T @ p) @ np.linalg.inv(a_d)
+
+
+def equation_27_real_roots(k_rate: float, k_pos: float, p: np.ndarray,
+                           gamma: float = 1.0) -> list[np.ndarray]:
+    """Real solutions K_o = [a, b] of the paper's (27), K_o A_d + K_o B K_o + gamma B^T P = 0.
+
+    Eliminating a gives b^3 - k1 b^2 + (k2 + gamma p22) b - gamma p21 = 0.
+    """
+    p21, p22 = p[1, 0], p[1, 1]
+    roots = np.roots([1.0, -k_rate, k_pos + gamma * p22, -gamma * p21])
+    out = []
+    for b in roots:
+        if abs(b.imag) < 1e-9 * max(1.0, abs(b)):
+            b = float(b.real)
+            out.append(np.array([[k_rate * b - b * b - gamma * p22, b]]))
+    return out
+
+
+def estimator_bandwidth(k_o: np.ndarray) -> float:
+    """lambda = K_o B (1/s): the rate at which the estimation error decays."""
+    return float((k_o @ B)[0, 0])
+
+
+# Section 5.3 as printed. P is the Lyapunov solution for k = 16, 64 and Q = 60 I (rounded);
+# K_o does not solve (27); gamma is not printed and 1 is implied by (25).
+PAPER_P = [129.375, 0.4687, 1.9043]
+PAPER_K_O = [62.083, 8.11]
+
+
+class Debc(Controller):
+    """DEBC with a designed (or, for the paper preset, printed) estimator."""
+
+    name = 'debc'
+    diagnostic_labels = ('w_hat_phi', 'w_hat_ell')
+    PARAMETERS = TRACKING_GAINS + (
+        ParamSpec('q11', 64.0, 'Q[0,0] of the Lyapunov design, both joints', 1.0e-9, 1.0e9),
+        ParamSpec('q22', 3.0, 'Q[1,1] of the Lyapunov design, both joints', 1.0e-9, 1.0e9),
+        ParamSpec('gamma', 25600.0, 'estimator gain of (25) (dimensionless)', 0.0, 1.0e9),
+        ParamSpec('p', [], 'explicit P as [p11, p12, p22]; empty: solve from Q', None, None),
+        ParamSpec('k_o', [], 'explicit K_o as [k_e, k_e_dot]; empty: from the design equation',
+                  None, None),
+    )
+    PRESETS = {
+        # Tuned: the paper's tracking gains, Q chosen so that K_o acts on e_dot only
+        # (q22 = q11 (k1^2 - k2) / k2^2), gamma = 128000 for an estimator bandwidth lambda = 1000 rad/s.
+        'tuned': {'q11': 64.0, 'q22': 3.0, 'gamma': 128000.0},
+        'paper': {'q11': 60.0, 'q22': 60.0, 'gamma': 1.0, 'p': PAPER_P, 'k_o': PAPER_K_O},
+    }
+
+    def configure(self) -> None:
+        g = self.gains
+        self._joint = []
+        q = np.diag([g['q11'], g['q22']])
+        for k_rate, k_pos in ((g['k1'], g['k2']), (g['k3'], g['k4'])):
+            if g['p']:
+                if len(g['p']) != 3:
+                    msg = f'p must have 3 elements [p11, p12, p22], got {len(g["p"])}'
+                    raise ValueError(msg)
+                p11, p12, p22 = g['p']
+                p = np.array([[p11, p12], [p12, p22]])
+            else:
+                p = lyapunov_p(k_rate, k_pos, q)
+            if g['k_o']:
+                if len(g['k_o']) != 2:
+                    msg = f'k_o must have 2 elements [k_e, k_e_dot], got {len(g["k_o"])}'
+                    raise ValueError(msg)
+                k_o = np.array([g['k_o']])
+            else:
+                k_o = correction_gain(k_rate, k_pos, p, g['gamma'])
+            self._joint.append((k_rate, k_pos, g['gamma'] * p[1, 0], g['gamma'] * p[1, 1],
+                                float(k_o[0, 0]), float(k_o[0, 1]), p, k_o))
+        if not hasattr(self, '_w_o'):
+            self._w_o = [0.0, 0.0]
+
+    @property
+    def design(self) -> list[dict]:
+        """P, K_o and the estimator bandwidth per joint, for reports and checks."""
+        return [{'P': j[6].tolist(), 'K_o': j[7].ravel().tolist(),
+                 'bandwidth': estimator_bandwidth(j[7])} for j in self._joint]
+
+    def reset(self, t, x, ref, u_prev=None) -> None:
+        self._w_o = [0.0, 0.0]
+        if u_prev is None:
+            return
+        for i in range(2):
+            k_rate, k_pos, _, _, ka, kb = self._joint[i][:6]
+            e, e_dot = x[2 * i] - ref.q[i], x[2 * i + 1] - ref.q_dot[i]
+            # The estimate that reproduces the last input keeps the switch bumpless.
+            w_hat = ref.q_ddot[i] - k_rate * e_dot - k_pos * e - u_prev[i]
+            self._w_o[i] = w_hat - ka * e - kb * e_dot
+
+    def update(self, t: float, x: State, ref: ReferenceSample) -> tuple[float, float]:
+        u = [0.0, 0.0]
+        w_hat = [0.0, 0.0]
+        w_o = self._w_o
+        for i in range(2):
+            k_rate, k_pos, gp21, gp22, ka, kb = self._joint[i][:6]
+            e, e_dot = x[2 * i] - ref.q[i], x[2 * i + 1] - ref.q_dot[i]
+            w_hat[i] = w_o[i] + ka * e + kb * e_dot
+            u[i] = ref.q_ddot[i] - k_rate * e_dot - k_pos * e - w_hat[i]
+            w_o[i] += self.period * (gp21 * e + gp22 * e_dot)
+        self._diagnostics = (w_hat[0], w_hat[1])
+        return u[0], u[1]
+
+    def loop_model(self, x: State, ref: ReferenceSample) -> tuple[JointLoop, JointLoop]:
+        loops = []
+        for i in range(2):
+            k_rate, k_pos, gp21, gp22, ka, kb = self._joint[i][:6]
+            loops.append(JointLoop(np.zeros((1, 1)), np.array([[gp21, gp22]]),
+                                   np.array([[-1.0]]),
+                                   np.array([[-(k_pos + ka), -(k_rate + kb)]]),
+                                   DEFAULT_BOUNDS.unit_gain_range(self.model.mass, i)))
+        return loops[0], loops[1]

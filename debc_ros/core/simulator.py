@@ -1,0 +1,120 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Offline closed-loop simulation with the same objects the ROS nodes use.
+
+Timing (the lockstep ROS mode reproduces it): at sample k, t_k = t0 + k / rate, the
+controller sees x(t_k) and ref(t_k) and returns u_k. With delay_steps = 0, u_k
+is held over [t_k, t_k+1); with delay_steps = d the plant applies u_(k-d) there and
+(0, 0) before the first command arrives. The plant takes substeps RK4 steps per sample.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+from typing import Any
+
+import numpy as np
+
+from debc_ros.core.controllers import Controller, make_controller
+from debc_ros.core.disturbance import Disturbance, disturbance_case
+from debc_ros.core.metrics import compute_metrics, TrackingMetrics
+from debc_ros.core.model import ArmParameters, lumped_disturbance, NOMINAL_PARAMETERS,     PlantStateError, rk4_step, TRUE_PARAMETERS
+from debc_ros.core.reference import SinusoidReference
+
+REST_AT_START = (math.pi, 0.0, 1.0, 0.0)
+
+
+@dataclass
+class SimResult:
+    """Sampled at the controller instants t_k; u[k] is the input applied over step k."""
+
+    controller: str
+    t: np.ndarray
+    x: np.ndarray
+    q_d: np.ndarray
+    u: np.ndarray
+    w: np.ndarray
+    diagnostics: np.ndarray
+    diagnostic_labels: tuple[str, ...]
+    metrics: TrackingMetrics | None
+    failure: str | None = None
+    settings: dict[str, Any] = field(default_factory=dict)
+
+
+def simulate(controller: str | Controller, case: str | Disturbance = 'disturbed',
+             duration: float = 10.0, rate: float = 1000.0, delay_steps: int = 0,
+             preset: str | None = None, gains: dict | None = None,
+             x0: tuple[float, float, float, float] = REST_AT_START,
+             plant: ArmParameters = TRUE_PARAMETERS, model: ArmParameters = NOMINAL_PARAMETERS,
+             reference: SinusoidReference | None = None, substeps: int = 1,
+             transient: float = 1.0) -> SimResult:
+    """Run one closed loop; a plant failure ends the run early and is reported, not raised."""
+    period = 1.0 / rate
+    if isinstance(controller, Controller):
+        ctl = controller
+    else:
+        ctl = make_controller(controller, period, preset, model, **(gains or {}))
+    disturbance = disturbance_case(case) if isinstance(case, str) else case
+    reference = reference or SinusoidReference()
+    n = int(round(duration * rate))
+    t = np.empty(n + 1)
+    xs = np.empty((n + 1, 4))
+    qd = np.empty((n + 1, 2))
+    us = np.zeros((n + 1, 2))
+    ws = np.zeros((n + 1, 2))
+    diag = np.zeros((n + 1, len(ctl.diagnostic_labels)))
+    x = tuple(float(v) for v in x0)
+    ctl.reset(0.0, x, reference(0.0))
+    pending = [(0.0, 0.0)] * delay_steps
+    h = period / substeps
+    failure = None
+    last = n
+    for k in range(n + 1):
+        tk = k * period
+        ref = reference(tk)
+        t[k] = tk
+        xs[k] = x
+        qd[k] = ref.q
+        command = ctl.update(tk, x, ref)
+        if not (math.isfinite(command[0]) and math.isfinite(command[1])):
+            failure = f'{ctl.name} produced a non-finite input {command} at t={tk:.6f} s'
+            last = k - 1
+            break
+        diag[k] = ctl.diagnostics
+        if delay_steps:
+            pending.append(command)
+            u1, u2 = pending.pop(0)
+        else:
+            u1, u2 = command
+        us[k] = (u1, u2)
+        d1, d2 = disturbance(tk)
+        ws[k] = lumped_disturbance(plant, x, u1, u2, d1, d2)
+        if k == n:
+            break
+        try:
+            for j in range(substeps):
+                x = rk4_step(plant, x, u1, u2, tk + j * h, h, disturbance)
+        except PlantStateError as exc:
+            failure = str(exc)
+            last = k
+            break
+    sl = slice(0, last + 1)
+    metrics = compute_metrics(t[sl], xs[sl][:, [0, 2]], qd[sl], us[sl], transient)         if last >= 1 else None
+    return SimResult(ctl.name, t[sl], xs[sl], qd[sl], us[sl], ws[sl], diag[sl],
+                     tuple(ctl.diagnostic_labels), metrics, failure,
+                     {'rate': rate, 'delay_steps': delay_steps, 'duration': duration,
+                      'case': case if isinstance(case, str) else 'custom', 'preset': preset,
+                      'substeps': substeps})

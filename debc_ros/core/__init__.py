@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The science of debc_ros: numpy/scipy only, never rclpy.
+"""
+The science of debc_ros: numpy/scipy only, never rclpy.
 
 Plant model, references, disturbances, controllers, the offline simulator and metrics; the
 ROS nodes and the offline simulator call the same objects.

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Tracking and effort metrics from time series: the same code runs on simulations and bags.
+"""
+Tracking and effort metrics from time series: the same code runs on simulations and bags.
 
 Inputs are t (N,) in s and q, q_d, u (N, 2) in joint order (phi, ell): errors
 are in rad and m, inputs in A, chattering (total variation of the input per second) in A/s.

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The telescopic arm of the paper's section 4.1, equations (28)-(29).
+"""
+The telescopic arm of the paper's section 4.1, equations (28)-(29).
 
 State x = [phi, phi_dot, ell, ell_dot] (rad, rad/s, m, m/s) and input u = [u1, u2] (A),
 as in docs/interfaces.md. With d = [d1, d2] the external disturbance (rad/s^2, m/s^2),
@@ -89,8 +90,10 @@ def acceleration(p: ArmParameters, phi: float, phi_dot: float, ell: float, ell_d
                  u1: float, u2: float, d1: float, d2: float) -> tuple[float, float]:
     """Joint accelerations (rad/s^2, m/s^2) of (28)-(29)."""
     m_ell2 = p.mass * ell * ell
-    phi_ddot = (p.alpha_m * u1 - (p.alpha_f * phi_dot + p.alpha_s * phi)) / m_ell2         - 2.0 * ell_dot / ell * phi_dot - p.gravity / ell * math.sin(phi) - d1
-    ell_ddot = (p.k_m * u2 - p.k_f * ell_dot - p.k_s * ell) / p.mass         + phi_dot * phi_dot * ell + p.gravity * math.cos(phi) - d2
+    phi_ddot = ((p.alpha_m * u1 - (p.alpha_f * phi_dot + p.alpha_s * phi)) / m_ell2
+                - 2.0 * ell_dot / ell * phi_dot - p.gravity / ell * math.sin(phi) - d1)
+    ell_ddot = ((p.k_m * u2 - p.k_f * ell_dot - p.k_s * ell) / p.mass
+                + phi_dot * phi_dot * ell + p.gravity * math.cos(phi) - d2)
     return phi_ddot, ell_ddot
 
 
@@ -159,7 +162,7 @@ def _rk4_step(p: ArmParameters, x: tuple[float, float, float, float], u1: float,
 
 def lumped_disturbance(p: ArmParameters, x: tuple[float, float, float, float], u1: float,
                        u2: float, d1: float, d2: float) -> tuple[float, float]:
-    """DEBC's lumped disturbance w = q_ddot - u (rad/s^2, m/s^2) of (41)-(42)."""
+    """Return the lumped disturbance w = q_ddot - u (rad/s^2, m/s^2) of DEBC's (41)-(42)."""
     phi_ddot, ell_ddot = acceleration(p, x[0], x[1], x[2], x[3], u1, u2, d1, d2)
     return phi_ddot - u1, ell_ddot - u2
 

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""One schema for tunable values: name, default, description, range, runtime mutability.
+"""
+One schema for tunable values: name, default, description, range, runtime mutability.
 
 Controllers, the simulator and the ROS nodes all read their parameters from these specs, so a
 range or a description is written once.

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Offline closed-loop simulation with the same objects the ROS nodes use.
+"""
+Offline closed-loop simulation with the same objects the ROS nodes use.
 
 Timing (the lockstep ROS mode reproduces it): at sample k, t_k = t0 + k / rate, the
 controller sees x(t_k) and ref(t_k) and returns u_k. With delay_steps = 0, u_k
@@ -26,13 +27,13 @@ from dataclasses import dataclass, field
 import math
 from typing import Any
 
-import numpy as np
-
 from debc_ros.core.controllers import Controller, make_controller
 from debc_ros.core.disturbance import Disturbance, disturbance_case
 from debc_ros.core.metrics import compute_metrics, TrackingMetrics
-from debc_ros.core.model import ArmParameters, lumped_disturbance, NOMINAL_PARAMETERS,     PlantStateError, rk4_step, TRUE_PARAMETERS
+from debc_ros.core.model import ArmParameters, lumped_disturbance, NOMINAL_PARAMETERS
+from debc_ros.core.model import PlantStateError, rk4_step, TRUE_PARAMETERS
 from debc_ros.core.reference import SinusoidReference
+import numpy as np
 
 REST_AT_START = (math.pi, 0.0, 1.0, 0.0)
 
@@ -112,7 +113,9 @@ def simulate(controller: str | Controller, case: str | Disturbance = 'disturbed'
             last = k
             break
     sl = slice(0, last + 1)
-    metrics = compute_metrics(t[sl], xs[sl][:, [0, 2]], qd[sl], us[sl], transient)         if last >= 1 else None
+    metrics = None
+    if last >= 1:
+        metrics = compute_metrics(t[sl], xs[sl][:, [0, 2]], qd[sl], us[sl], transient)
     return SimResult(ctl.name, t[sl], xs[sl], qd[sl], us[sl], ws[sl], diag[sl],
                      tuple(ctl.diagnostic_labels), metrics, failure,
                      {'rate': rate, 'delay_steps': delay_steps, 'duration': duration,

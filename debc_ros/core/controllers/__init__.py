@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Tracking laws behind one interface, looked up by name.
+"""
+Tracking laws behind one interface, looked up by name.
 
 Adding a controller: one module with a Controller subclass, and one line in REGISTRY.
 """

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Adaptive observer control, section 4.2, eqs. (30)-(36).
+"""
+Adaptive observer control, section 4.2, eqs. (30)-(36).
 
 Per joint the plant is x_dot = A x + B (theta^T f + g) with x = [q, q_dot],
 A = [[0, 1], [0, 0]], B = [0, 1]^T::
@@ -33,13 +34,12 @@ from __future__ import annotations
 from dataclasses import replace
 import math
 
-import numpy as np
-import scipy.linalg
-
 from debc_ros.core.controllers.base import Controller, DEFAULT_BOUNDS, JointLoop, pd_loop, State
 from debc_ros.core.controllers.computed_torque import nominal_inverse, TRACKING_GAINS
 from debc_ros.core.params import ParamSpec
 from debc_ros.core.reference import ReferenceSample
+import numpy as np
+import scipy.linalg
 
 _NAMES = ('alpha_s', 'alpha_f', 'alpha_m', 'k_s', 'k_f', 'k_m')
 

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The controller interface every tracking law implements.
+"""
+The controller interface every tracking law implements.
 
 A controller is called once per sample period period (s) with the measured state
 x = [phi, phi_dot, ell, ell_dot] and a ReferenceSample, returns (u1, u2) (A) and then
@@ -26,22 +27,23 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any, ClassVar, Mapping
 
-import numpy as np
-
 from debc_ros.core.model import ArmParameters, NOMINAL_PARAMETERS
 from debc_ros.core.params import ParamSpec, validate_all
 from debc_ros.core.reference import ReferenceSample
+import numpy as np
 
 State = tuple[float, float, float, float]
 
 
 @dataclass(frozen=True)
 class JointLoop:
-    """Linearised feedback of one joint for the sampled-data check.
+    """
+    Linearised feedback of one joint for the sampled-data check.
 
     The controller is xc_dot = A xc + B y, u = C xc + D y with y = [e, e_dot] and
     the plant is e_ddot = g u for an input gain g in gain_range (the true gain in
     units of the controller's own output, over the stated uncertainty and the workspace).
+    ``nominal_gain`` is the gain the controller's own model predicts here.
     """
 
     A: np.ndarray
@@ -49,6 +51,7 @@ class JointLoop:
     C: np.ndarray
     D: np.ndarray
     gain_range: tuple[float, float]
+    nominal_gain: float = 1.0
 
 
 class Controller(ABC):
@@ -106,14 +109,15 @@ class Controller(ABC):
 
 
 def pd_loop(kp: float, kd: float, gain_range: tuple[float, float]) -> JointLoop:
-    """A static u = -kp e - kd e_dot loop."""
+    """Describe a static u = -kp e - kd e_dot loop."""
     return JointLoop(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)),
                      np.array([[-kp, -kd]]), gain_range)
 
 
 @dataclass(frozen=True)
 class ModelBounds:
-    """Stated uncertainty: intervals that contain the true coefficients (section 5's and more).
+    """
+    Stated uncertainty: intervals that contain the true coefficients (section 5's and more).
 
     The sliding mode design and the sampled-data check use them; the nominal model and the true
     plant both lie inside.
@@ -135,7 +139,7 @@ class ModelBounds:
         return self.k_m[0] / mass, self.k_m[1] / mass
 
     def model_gain_ratio(self, model: ArmParameters, joint: int) -> tuple[float, float]:
-        """True input gain over the model's: what a law that inverts the model faces."""
+        """Return true input gain over the model's: what a law that inverts the model faces."""
         lo, hi = self.alpha_m if joint == 0 else self.k_m
         nominal = model.alpha_m if joint == 0 else model.k_m
         return lo / nominal, hi / nominal

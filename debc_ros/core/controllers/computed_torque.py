@@ -31,7 +31,7 @@ TRACKING_GAINS = (
 
 
 def nominal_inverse(model, x: State, v1: float, v2: float) -> tuple[float, float]:
-    """Inputs that give accelerations (v1, v2) if the arm were the nominal model, no d."""
+    """Return inputs that give accelerations (v1, v2) if the arm were the nominal model."""
     phi, phi_dot, ell, ell_dot = x
     m_ell2 = model.mass * ell * ell
     u1 = m_ell2 / model.alpha_m * (

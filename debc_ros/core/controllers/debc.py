@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Disturbance-estimation-based tracking control, sections 2, 3.2, 4.4 and 5.3.
+"""
+Disturbance-estimation-based tracking control, sections 2, 3.2, 4.4 and 5.3.
 
 Per joint, with E = [e, e_dot] (e = q - q_d) and the lumped form q_ddot = u + w::
 
@@ -29,13 +30,12 @@ Lyapunov argument in docs/derivation.md). The law uses only the tracking error a
 
 from __future__ import annotations
 
-import numpy as np
-import scipy.linalg
-
 from debc_ros.core.controllers.base import Controller, DEFAULT_BOUNDS, JointLoop, State
 from debc_ros.core.controllers.computed_torque import TRACKING_GAINS
 from debc_ros.core.params import ParamSpec
 from debc_ros.core.reference import ReferenceSample
+import numpy as np
+import scipy.linalg
 
 B = np.array([[0.0], [1.0]])
 
@@ -60,7 +60,8 @@ def correction_gain(k_rate: float, k_pos: float, p: np.ndarray, gamma: float) ->
 
 def equation_27_real_roots(k_rate: float, k_pos: float, p: np.ndarray,
                            gamma: float = 1.0) -> list[np.ndarray]:
-    """Real solutions K_o = [a, b] of the paper's (27), K_o A_d + K_o B K_o + gamma B^T P = 0.
+    """
+    Real solutions K_o = [a, b] of the paper's (27), K_o A_d + K_o B K_o + gamma B^T P = 0.
 
     Eliminating a gives b^3 - k1 b^2 + (k2 + gamma p22) b - gamma p21 = 0.
     """
@@ -75,7 +76,7 @@ def equation_27_real_roots(k_rate: float, k_pos: float, p: np.ndarray,
 
 
 def estimator_bandwidth(k_o: np.ndarray) -> float:
-    """lambda = K_o B (1/s): the rate at which the estimation error decays."""
+    """Return lambda = K_o B (1/s), the rate at which the estimation error decays."""
     return float((k_o @ B)[0, 0])
 
 
@@ -99,9 +100,14 @@ class Debc(Controller):
                   None, None),
     )
     PRESETS = {
-        # Tuned: the paper's tracking gains, Q chosen so that K_o acts on e_dot only
-        # (q22 = q11 (k1^2 - k2) / k2^2), gamma = 128000 for an estimator bandwidth lambda = 1000 rad/s.
-        'tuned': {'q11': 64.0, 'q22': 3.0, 'gamma': 128000.0},
+        # Tuned (docs/derivation.md): tracking poles at -16 (double), Q chosen so that K_o acts
+        # on e_dot only (q22 = q11 (k1^2 - k2) / k2^2), gamma for lambda = 400 rad/s, the
+        # largest bandwidth on a 100 rad/s grid whose loop is stable at 500 Hz with one sample
+        # of delay at the nominal input gain.
+        'tuned': {'k1': 32.0, 'k2': 256.0, 'k3': 32.0, 'k4': 256.0, 'q11': 256.0, 'q22': 3.0,
+                  'gamma': 204800.0},
+        'paper_gains': {'q11': 64.0, 'q22': 3.0, 'gamma': 51200.0},
+        # The numbers printed in section 5.3, used as printed with the consistent signs.
         'paper': {'q11': 60.0, 'q22': 60.0, 'gamma': 1.0, 'p': PAPER_P, 'k_o': PAPER_K_O},
     }
 
@@ -160,6 +166,10 @@ class Debc(Controller):
         self._diagnostics = (w_hat[0], w_hat[1])
         return u[0], u[1]
 
+    def _nominal_gain(self, x: State, joint: int) -> float:
+        m = self.model
+        return m.alpha_m / (m.mass * x[2] ** 2) if joint == 0 else m.k_m / m.mass
+
     def loop_model(self, x: State, ref: ReferenceSample) -> tuple[JointLoop, JointLoop]:
         loops = []
         for i in range(2):
@@ -167,5 +177,6 @@ class Debc(Controller):
             loops.append(JointLoop(np.zeros((1, 1)), np.array([[gp21, gp22]]),
                                    np.array([[-1.0]]),
                                    np.array([[-(k_pos + ka), -(k_rate + kb)]]),
-                                   DEFAULT_BOUNDS.unit_gain_range(self.model.mass, i)))
+                                   DEFAULT_BOUNDS.unit_gain_range(self.model.mass, i),
+                                   self._nominal_gain(x, i)))
         return loops[0], loops[1]

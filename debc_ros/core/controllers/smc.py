@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Sliding mode control, section 4.3, eqs. (37)-(40), with a boundary layer.
+"""
+Sliding mode control, section 4.3, eqs. (37)-(40), with a boundary layer.
 
 Per joint, S = e_dot + lambda e and, with the nominal model q_ddot = b_hat u + f_hat::
 
@@ -28,12 +29,11 @@ kappa = max over beta of (|beta - 1| |u_eq| + F + eta) / beta where F bounds the
 from __future__ import annotations
 
 
-import numpy as np
-
 from debc_ros.core.controllers.base import Controller, DEFAULT_BOUNDS, JointLoop, State
 from debc_ros.core.controllers.computed_torque import nominal_inverse
 from debc_ros.core.params import ParamSpec
 from debc_ros.core.reference import ReferenceSample
+import numpy as np
 
 
 def _sat(v: float) -> float:
@@ -111,5 +111,3 @@ class SlidingMode(Controller):
                                    np.array([[-slope * lam[i], -(lam[i] + slope)]]),
                                    self._ratios[i]))
         return loops[0], loops[1]
-
-

@@ -100,12 +100,12 @@ class Debc(Controller):
                   None, None),
     )
     PRESETS = {
-        # Tuned (docs/derivation.md): tracking poles at -16 (double), Q chosen so that K_o acts
-        # on e_dot only (q22 = q11 (k1^2 - k2) / k2^2), gamma for lambda = 400 rad/s, the
-        # largest bandwidth on a 100 rad/s grid whose loop is stable at 500 Hz with one sample
-        # of delay at the nominal input gain.
-        'tuned': {'k1': 32.0, 'k2': 256.0, 'k3': 32.0, 'k4': 256.0, 'q11': 256.0, 'q22': 3.0,
-                  'gamma': 204800.0},
+        # Tuned (docs/derivation.md): tracking poles at -24 (double), Q chosen so that K_o acts
+        # on e_dot only (q22 = q11 (k1^2 - k2) / k2^2), gamma for lambda = 400 rad/s: the
+        # loop stays stable at the nominal input gain down to 500 Hz with one sample of delay.
+        'tuned': {'k1': 48.0, 'k2': 576.0, 'k3': 48.0, 'k4': 576.0, 'q11': 576.0, 'q22': 3.0,
+                  'gamma': 460800.0},
+        # The paper's tracking gains (16, 64) with the designed 400 rad/s estimator.
         'paper_gains': {'q11': 64.0, 'q22': 3.0, 'gamma': 51200.0},
         # The numbers printed in section 5.3, used as printed with the consistent signs.
         'paper': {'q11': 60.0, 'q22': 60.0, 'gamma': 1.0, 'p': PAPER_P, 'k_o': PAPER_K_O},

@@ -1,0 +1,479 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Read recorded runs without ROS: raw messages for replay, numpy arrays for analysis.
+
+Works on bags from this package's recorder and from ``ros2 bag record`` (MCAP storage, CDR),
+closed or not: a directory without metadata.yaml, or a lone ``.mcap`` whose writer was killed,
+is read up to its last complete record and reported as not closed.
+
+Messages keep the order in which they were recorded. Times are seconds: ``t`` is the bag's
+receive time (the recorder's node clock), ``stamp`` the time carried by the message itself.
+
+Multi-array topics whose labels change during a run (the controller was switched) are kept in
+one table: ``names`` is the union of element names in order of first appearance, ``values`` has
+NaN where a message lacks an element, and ``label_index`` tells for each message which entry
+of ``labels`` (the distinct name lists) it carried; ``segments()`` gives the runs of equal
+labels.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Union
+
+import numpy as np
+import yaml
+
+from ._cdr import decode_messages, Decoded, LAYOUTS
+from ._mcap_scan import scan, ScanResult
+from .errors import BagError
+
+__all__ = [
+    'ArraySeries',
+    'Bag',
+    'ClockSeries',
+    'JointStateSeries',
+    'RawMessage',
+    'RunData',
+    'TopicInfo',
+    'open_bag',
+    'read_run',
+]
+
+JOINT_STATE = 'sensor_msgs/msg/JointState'
+MULTI_ARRAY = 'std_msgs/msg/Float64MultiArray'
+CLOCK = 'rosgraph_msgs/msg/Clock'
+
+#: Reference payload names, docs/interfaces.md: element (i, j) is derivative i of joint j.
+REFERENCE_NAMES = ('phi_d', 'ell_d', 'phi_d_dot', 'ell_d_dot', 'phi_d_ddot', 'ell_d_ddot')
+
+_YamlLoader = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+
+#: Names for multi-array topics that carry no layout (ros2_control forward commands).
+UNLABELLED_NAMES = {'/controller/commands': ('u1', 'u2')}
+
+
+@dataclass(frozen=True)
+class TopicInfo:
+    """One topic of a bag: type, messages read, and what its publishers offered."""
+
+    name: str
+    msgtype: str
+    message_count: int
+    offered_qos_profiles: tuple[dict[str, Any], ...] = ()
+    type_description_hash: str = ''
+
+
+@dataclass(frozen=True)
+class RawMessage:
+    """One message as recorded: CDR bytes and receive time in ns."""
+
+    topic: str
+    log_time: int
+    data: bytes
+
+
+@dataclass
+class JointStateSeries:
+    """sensor_msgs/JointState messages: columns follow ``names``, shapes (N, len(names))."""
+
+    topic: str
+    t: np.ndarray
+    stamp: np.ndarray
+    names: tuple[str, ...]
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+    def __len__(self) -> int:
+        return self.t.size
+
+
+@dataclass
+class ArraySeries:
+    """Stamped Float64MultiArray messages, see the module docstring for changing labels."""
+
+    topic: str
+    t: np.ndarray
+    stamp: np.ndarray
+    names: tuple[str, ...]
+    values: np.ndarray
+    label_index: np.ndarray
+    labels: tuple[tuple[str, ...], ...]
+
+    def __len__(self) -> int:
+        return self.t.size
+
+    def column(self, name: str) -> np.ndarray:
+        """Return the (N,) values of one element, NaN where a message lacks it."""
+        try:
+            return self.values[:, self.names.index(name)]
+        except ValueError:
+            msg = f'{self.topic} has no element {name!r} (has {", ".join(self.names)})'
+            raise BagError(msg) from None
+
+    def segments(self) -> list[tuple[int, int, tuple[str, ...]]]:
+        """Return (start, stop, names) for each run of messages with the same labels."""
+        if self.label_index.size == 0:
+            return []
+        cuts = np.flatnonzero(np.diff(self.label_index)) + 1
+        starts = np.concatenate(([0], cuts))
+        stops = np.concatenate((cuts, [self.label_index.size]))
+        return [(int(a), int(b), self.labels[self.label_index[a]]) for a, b in zip(starts, stops)]
+
+
+@dataclass
+class ClockSeries:
+    """rosgraph_msgs/Clock messages: the published clock in ``stamp``."""
+
+    topic: str
+    t: np.ndarray
+    stamp: np.ndarray
+
+    def __len__(self) -> int:
+        return self.t.size
+
+
+Series = Union[JointStateSeries, ArraySeries, ClockSeries]
+
+
+@dataclass
+class RunData:
+    """A decoded run: one series per topic of a known type, plus what the bag says of itself."""
+
+    path: Path
+    files: tuple[Path, ...]
+    #: metadata.yaml present and every file complete; False for a recorder that was killed.
+    closed: bool
+    #: A file ended inside a record, so its last part was lost.
+    truncated: bool
+    topics: dict[str, TopicInfo]
+    series: dict[str, Series] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+
+    def get(self, topic: str) -> Series:
+        """Return a topic's series or raise BagError naming the topics that are present."""
+        try:
+            return self.series[topic]
+        except KeyError:
+            have = ', '.join(sorted(self.topics)) or 'none'
+            msg = f'{self.path}: no messages on required topic {topic} (topics: {have})'
+            raise BagError(msg) from None
+
+    @property
+    def joint_states(self) -> JointStateSeries | None:
+        return self._typed('/joint_states', JointStateSeries)
+
+    @property
+    def reference(self) -> ArraySeries | None:
+        return self._typed('/reference', ArraySeries)
+
+    @property
+    def commands(self) -> ArraySeries | None:
+        return self._typed('/controller/commands', ArraySeries)
+
+    @property
+    def diagnostics(self) -> ArraySeries | None:
+        return self._typed('/controller/diagnostics', ArraySeries)
+
+    @property
+    def loop_stats(self) -> ArraySeries | None:
+        return self._typed('/controller/loop_stats', ArraySeries)
+
+    @property
+    def disturbance(self) -> ArraySeries | None:
+        return self._typed('/plant_simulator/disturbance', ArraySeries)
+
+    @property
+    def clock(self) -> ClockSeries | None:
+        return self._typed('/clock', ClockSeries)
+
+    def _typed(self, topic: str, kind: type) -> Any:
+        found = self.series.get(topic)
+        return found if isinstance(found, kind) else None
+
+
+def _bag_error(path: Path, what: str) -> BagError:
+    return BagError(f'{path}: {what}')
+
+
+def _load_metadata(path: Path) -> dict[str, Any]:
+    try:
+        doc = yaml.load(path.read_text('utf-8'), Loader=_YamlLoader)
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise _bag_error(path, f'unreadable metadata ({first})') from None
+    info = doc.get('rosbag2_bagfile_information') if isinstance(doc, dict) else None
+    if not isinstance(info, dict):
+        raise _bag_error(path, 'not rosbag2 metadata (no rosbag2_bagfile_information)')
+    return info
+
+
+def _locate(path: Path) -> tuple[Path, list[Path], dict[str, Any] | None]:
+    """Return the bag's root, its storage files in order, and metadata.yaml if present."""
+    if not path.exists():
+        raise _bag_error(path, 'no such file or directory')
+    if path.is_file() and path.name == 'metadata.yaml':
+        path = path.parent
+    if path.is_file():
+        return path, [path], None
+    meta_path = path / 'metadata.yaml'
+    if meta_path.is_file():
+        info = _load_metadata(meta_path)
+        storage = info.get('storage_identifier')
+        if storage != 'mcap':
+            raise _bag_error(path, f'storage {storage!r} is not supported, only mcap')
+        names = info.get('relative_file_paths') or []
+        if not isinstance(names, list) or not names:
+            raise _bag_error(meta_path, 'lists no storage files')
+        files = [path / str(name) for name in names]
+        missing = [f.name for f in files if not f.is_file()]
+        if missing:
+            raise _bag_error(path, f'storage file missing: {", ".join(missing)}')
+        return path, files, info
+    files = sorted([*path.glob('*.mcap'), *path.glob('*.mcap.zstd')])
+    if not files:
+        raise _bag_error(path, 'not a bag (no metadata.yaml and no .mcap file)')
+    return path, files, None
+
+
+def _qos_list(value: Any) -> tuple[dict[str, Any], ...]:
+    """Offered profiles as dicts: version 9 stores a list, version 8 and MCAP a YAML string."""
+    if isinstance(value, str):
+        try:
+            value = yaml.load(value, Loader=_YamlLoader) if value.strip() else []
+        except yaml.YAMLError:
+            return ()
+    if not isinstance(value, list):
+        return ()
+    return tuple(item for item in value if isinstance(item, dict))
+
+
+class Bag:
+    """An opened bag: every storage file scanned once, messages kept as raw CDR."""
+
+    def __init__(self, path: Path | str) -> None:
+        self.path, self.files, self.metadata = _locate(Path(path))
+        strict = self.metadata is not None
+        self.scans: list[ScanResult] = [scan(f, strict=strict) for f in self.files]
+        self.closed = strict and all(s.complete for s in self.scans)
+        self.truncated = any(s.truncated for s in self.scans)
+        self.warnings: list[str] = []
+        self.topics = self._topics()
+
+    def _topics(self) -> dict[str, TopicInfo]:
+        counts: dict[str, int] = {}
+        types: dict[str, str] = {}
+        qos: dict[str, tuple[dict[str, Any], ...]] = {}
+        hashes: dict[str, str] = {}
+        for result in self.scans:
+            ids, per_id = np.unique(result.channel_id, return_counts=True)
+            found = dict(zip(ids.tolist(), per_id.tolist()))
+            for cid, channel in result.channels.items():
+                schema = result.schemas.get(channel.schema_id)
+                types.setdefault(channel.topic, schema.name if schema else '')
+                counts[channel.topic] = counts.get(channel.topic, 0) + found.get(cid, 0)
+                qos.setdefault(channel.topic,
+                               _qos_list(channel.metadata.get('offered_qos_profiles', '')))
+                hashes.setdefault(channel.topic, channel.metadata.get('topic_type_hash', ''))
+            unknown = set(found) - set(result.channels)
+            if unknown:
+                self.warnings.append(f'{result.path.name}: messages on undeclared channels '
+                                     f'{sorted(unknown)} skipped')
+        listed: dict[str, int] = {}
+        for entry in (self.metadata or {}).get('topics_with_message_count') or []:
+            meta = entry.get('topic_metadata', {}) if isinstance(entry, dict) else {}
+            name = meta.get('name')
+            if not name:
+                continue
+            types.setdefault(name, str(meta.get('type', '')))
+            counts.setdefault(name, 0)
+            qos[name] = _qos_list(meta.get('offered_qos_profiles')) or qos.get(name, ())
+            hashes[name] = str(meta.get('type_description_hash') or hashes.get(name, ''))
+            listed[name] = int(entry.get('message_count', 0))
+        for name, count in listed.items():
+            if count != counts[name]:
+                self.warnings.append(f'{name}: metadata.yaml lists {count} messages, '
+                                     f'read {counts[name]}')
+        return {name: TopicInfo(name, types[name], counts[name], qos.get(name, ()),
+                                hashes.get(name, ''))
+                for name in sorted(counts)}
+
+    @property
+    def message_count(self) -> int:
+        return sum(info.message_count for info in self.topics.values())
+
+    def _selection(self, result: ScanResult, topics: Sequence[str] | None) -> np.ndarray:
+        wanted = [cid for cid, ch in result.channels.items()
+                  if topics is None or ch.topic in topics]
+        return np.flatnonzero(np.isin(result.channel_id, wanted))
+
+    def messages(self, topics: Sequence[str] | None = None) -> Iterator[RawMessage]:
+        """Yield messages of ``topics`` (all when None) in receive-time order."""
+        order_parts = []
+        for number, result in enumerate(self.scans):
+            rows = self._selection(result, topics)
+            order_parts.append(np.stack([result.log_time[rows],
+                                         np.full(rows.size, number), rows], axis=1))
+        if not order_parts:
+            return
+        table = np.concatenate(order_parts)
+        table = table[np.argsort(table[:, 0], kind='stable')]
+        names = [{cid: ch.topic for cid, ch in r.channels.items()} for r in self.scans]
+        for log_time, number, row in table.tolist():
+            result = self.scans[number]
+            yield RawMessage(names[number][int(result.channel_id[row])], log_time,
+                             bytes(result.buffer[result.start[row]:result.end[row]]))
+
+    def decode(self, topic: str) -> Series | None:
+        """Decode one topic of a known type into arrays; None for other types or no messages."""
+        info = self.topics.get(topic)
+        if info is None or info.message_count == 0 or info.msgtype not in LAYOUTS:
+            return None
+        times: list[np.ndarray] = []
+        groups: list[tuple[int, Decoded]] = []
+        base = 0
+        for result in self.scans:
+            rows = self._selection(result, [topic])
+            if rows.size == 0:
+                continue
+            for group in decode_messages(info.msgtype, result.buffer, result.start[rows],
+                                         result.end[rows], topic):
+                group.rows = group.rows + base
+                groups.append((int(group.rows.min()), group))
+            times.append(result.log_time[rows])
+            base += rows.size
+        t = np.concatenate(times) * 1e-9
+        groups.sort(key=lambda item: item[0])
+        ordered = [group for _, group in groups]
+        if info.msgtype == JOINT_STATE:
+            return _joint_states(topic, t, ordered)
+        if info.msgtype == MULTI_ARRAY:
+            return _arrays(topic, t, ordered)
+        return _clock(topic, t, ordered)
+
+
+def _stamp(group: Decoded) -> np.ndarray:
+    return group.values['sec'][:, 0] + group.values['nanosec'][:, 0] * 1e-9
+
+
+def _union(name_lists: Sequence[tuple[str, ...]]) -> tuple[str, ...]:
+    seen: dict[str, None] = {}
+    for names in name_lists:
+        seen.update(dict.fromkeys(names))
+    return tuple(seen)
+
+
+def _joint_states(topic: str, t: np.ndarray, groups: list[Decoded]) -> JointStateSeries:
+    names = _union([g.layout.info['names'] for g in groups])
+    n = t.size
+    stamp = np.empty(n)
+    arrays = {key: np.full((n, len(names)), np.nan) for key in ('position', 'velocity', 'effort')}
+    for group in groups:
+        stamp[group.rows] = _stamp(group)
+        cols = [names.index(name) for name in group.layout.info['names']]
+        for key, array in arrays.items():
+            values = group.values[key]
+            width = min(values.shape[1], len(cols))
+            if width:
+                array[group.rows[:, None], cols[:width]] = values[:, :width]
+    return JointStateSeries(topic, t, stamp, names, arrays['position'], arrays['velocity'],
+                            arrays['effort'])
+
+
+def _element_names(topic: str, dims: tuple[tuple[str, int, int], ...], count: int
+                   ) -> tuple[str, ...]:
+    """Name payload elements from the layout, see docs/interfaces.md."""
+    if not dims:
+        fixed = UNLABELLED_NAMES.get(topic, ())
+        if len(fixed) == count:
+            return fixed
+        return tuple(f'data{i}' for i in range(count))
+    labels = [label for label, _, _ in dims]
+    sizes = [size for _, size, _ in dims]
+    if labels == ['derivative', 'joint'] and sizes == [3, 2] and count == 6:
+        return REFERENCE_NAMES
+    if len(dims) == 1:
+        parts = [part.strip() for part in labels[0].split(',')]
+        if len(parts) == count and all(parts):
+            if len(set(parts)) == len(parts):
+                return tuple(parts)
+        base = labels[0] or 'data'
+        return tuple(f'{base}{i}' for i in range(count))
+    return tuple(f'data{i}' for i in range(count))
+
+
+def _arrays(topic: str, t: np.ndarray, groups: list[Decoded]) -> ArraySeries:
+    n = t.size
+    stamp = np.full(n, np.nan)
+    parts = []
+    for group in groups:
+        data = group.values['data']
+        offset = int(group.layout.info['data_offset'])
+        if offset >= 1 and data.shape[1] >= 1:
+            stamp[group.rows] = data[:, 0]
+        payload = data[:, min(offset, data.shape[1]):]
+        parts.append((group, payload,
+                      _element_names(topic, group.layout.info['dims'], payload.shape[1])))
+    labels: dict[tuple[str, ...], int] = {}
+    for _, _, names in parts:
+        labels.setdefault(names, len(labels))
+    names_all = _union(list(labels))
+    values = np.full((n, len(names_all)), np.nan)
+    label_index = np.zeros(n, dtype=np.int32)
+    for group, payload, names in parts:
+        if names:
+            cols = [names_all.index(name) for name in names]
+            values[group.rows[:, None], cols] = payload
+        label_index[group.rows] = labels[names]
+    return ArraySeries(topic, t, stamp, names_all, values, label_index, tuple(labels))
+
+
+def _clock(topic: str, t: np.ndarray, groups: list[Decoded]) -> ClockSeries:
+    stamp = np.empty(t.size)
+    for group in groups:
+        stamp[group.rows] = _stamp(group)
+    return ClockSeries(topic, t, stamp)
+
+
+def open_bag(path: Path | str) -> Bag:
+    """Open a bag directory, a metadata.yaml or a lone ``.mcap``; raises BagError."""
+    return Bag(path)
+
+
+def read_run(path: Path | str, required: Sequence[str] = ('/joint_states',)) -> RunData:
+    """
+    Decode a run's topics into numpy arrays.
+
+    Every JointState, Float64MultiArray and Clock topic is decoded; ``required`` topics must
+    have messages, else BagError.
+    """
+    bag = open_bag(path)
+    if bag.message_count == 0:
+        raise _bag_error(bag.path, 'bag has no messages')
+    run = RunData(bag.path, tuple(bag.files), bag.closed, bag.truncated, bag.topics,
+                  warnings=list(bag.warnings))
+    for topic in bag.topics:
+        series = bag.decode(topic)
+        if series is not None:
+            run.series[topic] = series
+    if not bag.closed:
+        run.warnings.append('bag was not closed (recorder stopped without finishing it)')
+    for topic in required:
+        run.get(topic)
+    return run

@@ -71,52 +71,47 @@ def simulate(controller: str | Controller, case: str | Disturbance = 'disturbed'
     disturbance = disturbance_case(case) if isinstance(case, str) else case
     reference = reference or SinusoidReference()
     n = int(round(duration * rate))
-    t = np.empty(n + 1)
-    xs = np.empty((n + 1, 4))
-    qd = np.empty((n + 1, 2))
-    us = np.zeros((n + 1, 2))
-    ws = np.zeros((n + 1, 2))
-    diag = np.zeros((n + 1, len(ctl.diagnostic_labels)))
+    t, xs, qd, us, ws, diag = [], [], [], [], [], []
     x = tuple(float(v) for v in x0)
     ctl.reset(0.0, x, reference(0.0))
     pending = [(0.0, 0.0)] * delay_steps
     h = period / substeps
     failure = None
-    last = n
+    update, step = ctl.update, rk4_step
     for k in range(n + 1):
         tk = k * period
         ref = reference(tk)
-        t[k] = tk
-        xs[k] = x
-        qd[k] = ref.q
-        command = ctl.update(tk, x, ref)
+        command = update(tk, x, ref)
         if not (math.isfinite(command[0]) and math.isfinite(command[1])):
             failure = f'{ctl.name} produced a non-finite input {command} at t={tk:.6f} s'
-            last = k - 1
             break
-        diag[k] = ctl.diagnostics
         if delay_steps:
             pending.append(command)
             u1, u2 = pending.pop(0)
         else:
             u1, u2 = command
-        us[k] = (u1, u2)
         d1, d2 = disturbance(tk)
-        ws[k] = lumped_disturbance(plant, x, u1, u2, d1, d2)
+        t.append(tk)
+        xs.append(x)
+        qd.append(ref.q)
+        us.append((u1, u2))
+        diag.append(ctl.diagnostics)
+        ws.append(lumped_disturbance(plant, x, u1, u2, d1, d2))
         if k == n:
             break
         try:
             for j in range(substeps):
-                x = rk4_step(plant, x, u1, u2, tk + j * h, h, disturbance)
+                x = step(plant, x, u1, u2, tk + j * h, h, disturbance)
         except PlantStateError as exc:
             failure = str(exc)
-            last = k
             break
-    sl = slice(0, last + 1)
+    t, xs, qd, us = np.array(t), np.array(xs).reshape(-1, 4), np.array(qd), np.array(us)
+    ws = np.array(ws)
+    diag = np.array(diag).reshape(-1, len(ctl.diagnostic_labels))
     metrics = None
-    if last >= 1:
-        metrics = compute_metrics(t[sl], xs[sl][:, [0, 2]], qd[sl], us[sl], transient)
-    return SimResult(ctl.name, t[sl], xs[sl], qd[sl], us[sl], ws[sl], diag[sl],
+    if len(t) >= 2:
+        metrics = compute_metrics(t, xs[:, [0, 2]], qd, us, transient)
+    return SimResult(ctl.name, t, xs, qd, us, ws, diag,
                      tuple(ctl.diagnostic_labels), metrics, failure,
                      {'rate': rate, 'delay_steps': delay_steps, 'duration': duration,
                       'case': case if isinstance(case, str) else 'custom', 'preset': preset,

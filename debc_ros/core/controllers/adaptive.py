@@ -35,7 +35,7 @@ from dataclasses import replace
 import math
 
 from debc_ros.core.controllers.base import Controller, DEFAULT_BOUNDS, JointLoop, pd_loop, State
-from debc_ros.core.controllers.computed_torque import nominal_inverse, TRACKING_GAINS
+from debc_ros.core.controllers.computed_torque import inverse_dynamics, TRACKING_GAINS
 from debc_ros.core.params import ParamSpec
 from debc_ros.core.reference import ReferenceSample
 import numpy as np
@@ -83,13 +83,13 @@ class AdaptiveObserver(Controller):
     def update(self, t: float, x: State, ref: ReferenceSample) -> tuple[float, float]:
         g = self.gains
         th = self._theta
-        model = self.estimated_model()
+        grav, mass = self.model.gravity, self.model.mass
         v1 = ref.q_ddot[0] - g['k1'] * (x[1] - ref.q_dot[0]) - g['k2'] * (x[0] - ref.q[0])
         v2 = ref.q_ddot[1] - g['k3'] * (x[3] - ref.q_dot[1]) - g['k4'] * (x[2] - ref.q[1])
-        u1, u2 = nominal_inverse(model, x, v1, v2)
+        u1, u2 = inverse_dynamics(mass, grav, th[2], th[0], th[1], th[5], th[3], th[4], x, v1,
+                                  v2)
 
         phi, phi_dot, ell, ell_dot = x
-        grav, mass = self.model.gravity, self.model.mass
         m_ell2 = mass * ell * ell
         regressors = ((-phi / m_ell2, -phi_dot / m_ell2, u1 / m_ell2),
                       (-ell / mass, -ell_dot / mass, u2 / mass))

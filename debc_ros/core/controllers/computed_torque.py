@@ -32,14 +32,22 @@ TRACKING_GAINS = (
 
 def nominal_inverse(model, x: State, v1: float, v2: float) -> tuple[float, float]:
     """Return inputs that give accelerations (v1, v2) if the arm were the nominal model."""
+    return inverse_dynamics(model.mass, model.gravity, model.alpha_m, model.alpha_s,
+                            model.alpha_f, model.k_m, model.k_s, model.k_f, x, v1, v2)
+
+
+def inverse_dynamics(mass: float, gravity: float, alpha_m: float, alpha_s: float,
+                     alpha_f: float, k_m: float, k_s: float, k_f: float, x: State, v1: float,
+                     v2: float) -> tuple[float, float]:
+    """Invert (28)-(29) without disturbance for the given coefficients."""
     phi, phi_dot, ell, ell_dot = x
-    m_ell2 = model.mass * ell * ell
-    u1 = m_ell2 / model.alpha_m * (
-        v1 + (model.alpha_f / m_ell2 + 2.0 * ell_dot / ell) * phi_dot
-        + model.alpha_s / m_ell2 * phi + model.gravity / ell * math.sin(phi))
-    u2 = model.mass / model.k_m * (
-        v2 + model.k_f / model.mass * ell_dot + (model.k_s / model.mass - phi_dot * phi_dot) * ell
-        - model.gravity * math.cos(phi))
+    m_ell2 = mass * ell * ell
+    u1 = m_ell2 / alpha_m * (
+        v1 + (alpha_f / m_ell2 + 2.0 * ell_dot / ell) * phi_dot
+        + alpha_s / m_ell2 * phi + gravity / ell * math.sin(phi))
+    u2 = mass / k_m * (
+        v2 + k_f / mass * ell_dot + (k_s / mass - phi_dot * phi_dot) * ell
+        - gravity * math.cos(phi))
     return u1, u2
 
 

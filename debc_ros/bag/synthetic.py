@@ -29,20 +29,10 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from rosbags.interfaces import QosTime
 from rosbags.typesys import get_typestore, Stores
 
+from .topics import CONTRACT_TYPES
 from .writer import Writer
 
-__all__ = ['CONTRACT_TYPES', 'DEFAULT_QOS', 'write_synthetic_run']
-
-#: Topic -> type, docs/interfaces.md.
-CONTRACT_TYPES = {
-    '/joint_states': 'sensor_msgs/msg/JointState',
-    '/reference': 'std_msgs/msg/Float64MultiArray',
-    '/controller/commands': 'std_msgs/msg/Float64MultiArray',
-    '/controller/diagnostics': 'std_msgs/msg/Float64MultiArray',
-    '/controller/loop_stats': 'std_msgs/msg/Float64MultiArray',
-    '/plant_simulator/disturbance': 'std_msgs/msg/Float64MultiArray',
-    '/clock': 'rosgraph_msgs/msg/Clock',
-}
+__all__ = ['DEFAULT_QOS', 'write_synthetic_run']
 
 _INFINITE = QosTime(9223372036, 854775807)
 

@@ -70,8 +70,8 @@ class Controller(ABC):
         self.period = float(period)
         self.model = model
         self.gains = validate_all(self.PARAMETERS, gains)
-        self.configure()
         self._diagnostics: tuple[float, ...] = (0.0,) * len(self.diagnostic_labels)
+        self.configure()
 
     @classmethod
     def from_preset(cls, preset: str, period: float, model: ArmParameters = NOMINAL_PARAMETERS,

@@ -93,7 +93,7 @@ def judge(results: Mapping[tuple[str, str], Metrics | None]) -> list[Verdict]:
     out.append(Verdict('b', adequate and chatters,
                        f'steady RMS error {se[0]:.4f} rad / {se[1]:.4f} m '
                        f'({"within" if adequate else "outside"} the boundary layers); input '
-                       f'variation {sc[0]:.0f} / {sc[1]:.0f} A/s, {ratio:.2f}x DEBC\'s '
+                       f'variation {sc[0]:.0f} / {sc[1]:.0f} A/s, {ratio:.2f}x that of DEBC '
                        f'(chatter means > {CHATTER_FACTOR:g}x)'))
     others = [('adaptive', results.get(('adaptive', 'disturbed'))), ('smc', smc)]
     for claim, key, unit in (('c1', 'rms_error_steady', 'rad, m'),

@@ -16,13 +16,12 @@
 
 import math
 
-import numpy as np
-import pytest
-
 from debc_ros.core.controllers import DEFAULT_PRESET, make_controller, REGISTRY
 from debc_ros.core.params import ParameterError
 from debc_ros.core.reference import SinusoidReference
 from debc_ros.core.simulator import simulate
+import numpy as np
+import pytest
 
 NAMES = sorted(REGISTRY)
 REF = SinusoidReference()

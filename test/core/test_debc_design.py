@@ -14,12 +14,11 @@
 
 """The design facts docs/derivation.md states, checked."""
 
-import numpy as np
-import pytest
-
 from debc_ros.core.controllers import make_controller
 from debc_ros.core.controllers.debc import B, correction_gain, equation_27_real_roots, \
     lyapunov_p, PAPER_K_O, PAPER_P, tracking_matrix
+import numpy as np
+import pytest
 
 
 def test_printed_p_is_the_lyapunov_solution():
@@ -38,8 +37,10 @@ def test_printed_k_o_does_not_solve_equation_27():
     np.testing.assert_allclose(roots[0], [[-1.7903, 0.0071249]], atol=1e-4)
 
 
-@pytest.mark.parametrize('k1,k2,q11,q22,gamma', [(16, 64, 60, 60, 1.0), (32, 256, 256, 3, 2e5),
-                                                  (10, 40, 5, 1, 300.0)])
+DESIGNS = [(16, 64, 60, 60, 1.0), (32, 256, 256, 3, 2e5), (10, 40, 5, 1, 300.0)]
+
+
+@pytest.mark.parametrize('k1,k2,q11,q22,gamma', DESIGNS)
 def test_design_equation_decouples_the_estimator(k1, k2, q11, q22, gamma):
     p = lyapunov_p(k1, k2, np.diag([q11, q22]))
     k_o = correction_gain(k1, k2, p, gamma)

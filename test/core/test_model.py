@@ -16,13 +16,12 @@
 
 import math
 
-import numpy as np
-import pytest
-from scipy.integrate import solve_ivp
-
 from debc_ros.core.disturbance import disturbance_case
 from debc_ros.core.model import acceleration, ArmParameters, ArmPlant, dynamics, \
     lumped_disturbance, PlantStateError, rk4_step, TRUE_PARAMETERS
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
 
 
 def test_rk4_matches_solve_ivp_under_disturbance():

@@ -16,12 +16,11 @@
 
 import math
 
-import numpy as np
-import pytest
-
 from debc_ros.core.disturbance import disturbance_case, disturbance_from_lists
 from debc_ros.core.metrics import compute_metrics
 from debc_ros.core.reference import JointSinusoid, ReferenceSample, SinusoidReference
+import numpy as np
+import pytest
 
 
 def test_paper_reference_values_and_derivatives():

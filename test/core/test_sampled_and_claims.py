@@ -14,14 +14,12 @@
 
 """The sampled-data check against the simulator, and the paper's claims that hold."""
 
-
-import pytest
-
 from debc_ros.core.controllers import make_controller
+from debc_ros.core.reference import SinusoidReference
 from debc_ros.core.reproduction import judge
 from debc_ros.core.sampled import check_loop
 from debc_ros.core.simulator import REST_AT_START, simulate
-from debc_ros.core.reference import SinusoidReference
+import pytest
 
 REF0 = SinusoidReference()(0.0)
 

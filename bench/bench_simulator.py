@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Offline simulator speed: steps/s per controller and real-time factor of a 1 kHz run.
+"""
+Offline simulator speed: steps/s per controller and real-time factor of a 1 kHz run.
 
 Prints JSON. The baseline, measured in the same run, is the plant alone (RK4 with a constant
 input): ``ratio_to_plant`` says how much each controller and the bookkeeping cost on top.

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Section 5's claims, measured: a table of metrics and a verdict per claim.
+"""
+Section 5's claims, measured: a table of metrics and a verdict per claim.
 
 The same verdict rules judge offline simulations (``python -m debc_ros.core.reproduction``) and
 the bags of a ROS comparison experiment, so both reports say the same thing for the same numbers.

@@ -1,0 +1,120 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The comparison report: a metrics table, the figures, and section 5's verdicts.
+
+Pure Python (no ROS): it takes the analyses of the runs' bags and writes ``report.md``,
+``metrics.json`` and ``summary.csv`` into the experiment directory. The verdicts come from
+debc_ros.core.reproduction, so a ROS experiment and the offline reproduction are judged by the
+same rules.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass, field
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from debc_ros.core.reproduction import CLAIMS, judge
+
+__all__ = ['RunSummary', 'write_report']
+
+TABLE_KEYS = ('rms_error_steady_phi', 'rms_error_steady_ell', 'max_error_steady_phi',
+              'max_error_steady_ell', 'rms_input_steady_phi', 'rms_input_steady_ell',
+              'chattering_steady_phi', 'chattering_steady_ell')
+HEADINGS = ('RMS e_phi (rad)', 'RMS e_ell (m)', 'max e_phi (rad)', 'max e_ell (m)',
+            'RMS u1 (A)', 'RMS u2 (A)', 'var u1 (A/s)', 'var u2 (A/s)')
+
+
+@dataclass
+class RunSummary:
+    """One run of the experiment, after analysis; ``metrics`` is None if the run failed."""
+
+    controller: str
+    case: str
+    bag: Path
+    metrics: dict[str, float] | None
+    figures: list[Path] = field(default_factory=list)
+    offline: dict[str, float] | None = None
+    note: str = ''
+    settings: dict[str, Any] = field(default_factory=dict)
+
+
+def _fmt(key: str, value: float) -> str:
+    if key.startswith(('rms_error', 'max_error')):
+        return f'{value:.4f}'
+    if key.startswith('rms_input'):
+        return f'{value:.1f}'
+    return f'{value:.0f}'
+
+
+def _relative(path: Path, base: Path) -> str:
+    return Path(os.path.relpath(path, base)).as_posix()
+
+
+def write_report(out_dir: Path, runs: list[RunSummary], title: str,
+                 settings: dict[str, Any]) -> Path:
+    """Write report.md, metrics.json and summary.csv; return the report's path."""
+    out_dir = Path(out_dir)
+    results = {(r.controller, r.case): r.metrics for r in runs}
+    verdicts = judge(results)
+    lines = [f'# {title}', '']
+    lines += [f'- {k}: {v}' for k, v in settings.items()]
+    lines += ['', 'Steady state after the first second; "var" is the input\'s total variation '
+              'per second. "offline" repeats the run in the offline simulator with the same '
+              'gains, rate and delay semantics.', '']
+    lines.append('| controller | case | source | ' + ' | '.join(HEADINGS) + ' |')
+    lines.append('|---|---|---|' + '---|' * len(HEADINGS))
+    for r in runs:
+        for source, m in (('ROS', r.metrics), ('offline', r.offline)):
+            if source == 'offline' and m is None:
+                continue
+            if m is None:
+                cells = [f'failed: {r.note}'] + [''] * (len(HEADINGS) - 1)
+            else:
+                cells = [_fmt(k, m[k]) for k in TABLE_KEYS]
+            lines.append(f'| {r.controller} | {r.case} | {source} | ' + ' | '.join(cells) + ' |')
+    lines += ['', '## Claims of section 5', '', '| claim | verdict | why |', '|---|---|---|']
+    for v in verdicts:
+        lines.append(f'| ({v.claim}) {CLAIMS[v.claim]} | '
+                     f'{"holds" if v.holds else "does not hold"} | {v.reason} |')
+    lines += ['', 'docs/reproduction.md repeats these verdicts at lower sample rates with the '
+              'offline simulator.', '', '## Runs', '']
+    for r in runs:
+        lines += [f'### {r.controller}, {r.case}', '', f'Bag: `{_relative(r.bag, out_dir)}`'
+                  + (f' ({r.note})' if r.note else ''), '']
+        for fig in r.figures:
+            lines.append(f'![{r.controller} {r.case} {fig.stem}]({_relative(fig, out_dir)})')
+        lines.append('')
+    report = out_dir / 'report.md'
+    report.write_text('\n'.join(lines))
+    payload = {'settings': settings,
+               'runs': [{'controller': r.controller, 'case': r.case,
+                         'bag': _relative(r.bag, out_dir), 'metrics': r.metrics,
+                         'offline': r.offline, 'note': r.note, 'settings': r.settings}
+                        for r in runs],
+               'verdicts': [v.__dict__ for v in verdicts]}
+    (out_dir / 'metrics.json').write_text(json.dumps(payload, indent=1))
+    with open(out_dir / 'summary.csv', 'w', newline='') as f:
+        writer = csv.writer(f)
+        writer.writerow(['controller', 'case', 'source', *TABLE_KEYS])
+        for r in runs:
+            for source, m in (('ros', r.metrics), ('offline', r.offline)):
+                if m is not None:
+                    writer.writerow([r.controller, r.case, source, *(m[k] for k in TABLE_KEYS)])
+    return report

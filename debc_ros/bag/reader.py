@@ -323,6 +323,17 @@ class Bag:
                   if topics is None or ch.topic in topics]
         return np.flatnonzero(np.isin(result.channel_id, wanted))
 
+    def first_time(self, topics: Sequence[str] | None = None) -> int:
+        """Return the earliest receive time (ns) of ``topics`` (all when None)."""
+        times = []
+        for result in self.scans:
+            rows = self._selection(result, topics)
+            if rows.size:
+                times.append(int(result.log_time[rows].min()))
+        if not times:
+            raise _bag_error(self.path, 'bag has no messages')
+        return min(times)
+
     def messages(self, topics: Sequence[str] | None = None) -> Iterator[RawMessage]:
         """Yield messages of ``topics`` (all when None) in receive-time order."""
         order_parts = []

@@ -252,6 +252,7 @@ class Writer(_Rosbag2Writer):
             msg = f'cannot create bag {self.path}: {exc.strerror}'
             raise BagError(msg) from None
         self.storage = _McapStorage(self.path, self.compression_mode, self.chunk_size)
+        _typestore()  # built now rather than while the first messages queue up
 
     def add_topic(
         self,

@@ -1,0 +1,322 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Analyse a recorded run: tracking metrics, metrics.json and the figures of the paper's kind.
+
+Samples are the plant's states (``/joint_states``, at their header stamps). The reference is
+interpolated at those stamps from its own stamps (``data[0]``), and the input is the state's
+``effort`` field: the input applied during the step that ended at that state, so q, q_d and u
+of one row belong to the same instant. Time is measured from the first analysed state.
+
+When the controller publishes a disturbance estimate (diagnostics elements ``w_hat_*``) and the
+plant its true lumped disturbance (``/plant_simulator/disturbance``, ``w_phi,w_ell``), the two
+are compared at the true disturbance's stamps.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass, field
+import json
+from pathlib import Path
+import sys
+from typing import Any
+
+from debc_ros.core.metrics import compute_metrics
+import numpy as np
+
+from .errors import BagError
+from .reader import ArraySeries, read_run, RunData
+
+__all__ = ['AnalysisResult', 'analyze', 'main']
+
+JOINTS = ('phi', 'ell')
+UNITS = {'phi': 'rad', 'ell': 'm'}
+
+
+@dataclass
+class AnalysisResult:
+    """What :func:`analyze` found and wrote; arrays share the time base ``t`` (s)."""
+
+    bag: Path
+    out_dir: Path | None
+    closed: bool
+    truncated: bool
+    t: np.ndarray
+    q: np.ndarray
+    q_d: np.ndarray
+    u: np.ndarray
+    #: TrackingMetrics.as_dict() of debc_ros.core.metrics.
+    metrics: dict[str, Any]
+    #: RMS of w_hat - w per joint, when both are in the bag.
+    disturbance: dict[str, float] | None = None
+    #: Controller label sets of /controller/diagnostics in order, with their start times (s).
+    segments: list[dict[str, Any]] = field(default_factory=list)
+    figures: list[Path] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+
+    def summary(self) -> str:
+        """Return a few lines for a terminal."""
+        m = self.metrics
+        lines = [
+            f'{self.bag}: {m["samples"]} samples over {m["duration"]:.3f} s'
+            + ('' if self.closed else ' (bag not closed)'),
+            f'  RMS error      phi {m["rms_error_phi"]:.3e} rad   ell {m["rms_error_ell"]:.3e} m',
+            f'  RMS error t>{m["transient"]:g}s phi {m["rms_error_steady_phi"]:.3e} rad   '
+            f'ell {m["rms_error_steady_ell"]:.3e} m',
+            f'  max error      phi {m["max_error_phi"]:.3e} rad   ell {m["max_error_ell"]:.3e} m',
+            f'  RMS input      u1 {m["rms_input_phi"]:.3f} A   u2 {m["rms_input_ell"]:.3f} A',
+        ]
+        if self.disturbance:
+            gap = self.disturbance
+            lines.append(f'  RMS w_hat - w  phi {gap["phi"]:.3e}   ell {gap["ell"]:.3e}')
+        if len(self.segments) > 1:
+            lines.append(f'  {len(self.segments)} controller segments (labels changed)')
+        if self.out_dir is not None:
+            lines.append(f'  wrote {self.out_dir}')
+        lines.extend(f'  warning: {w}' for w in self.warnings)
+        return '\n'.join(lines)
+
+
+def _default_out_dir(bag: Path) -> Path:
+    if bag.is_dir():
+        return bag.with_name(bag.name + '_analysis')
+    stem = bag.name.split('.')[0]
+    return bag.with_name(stem + '_analysis')
+
+
+def _monotonic(x: np.ndarray, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Sort by x and drop repeated x, which np.interp needs."""
+    order = np.argsort(x, kind='stable')
+    x = x[order]
+    keep = np.concatenate(([True], np.diff(x) > 0))
+    return (x[keep], *(a[order][keep] for a in arrays))
+
+
+def _interp(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    return np.column_stack([np.interp(x, xp, fp[:, j]) for j in range(fp.shape[1])])
+
+
+def _stamps(series: Any) -> np.ndarray:
+    """Message stamps, falling back to receive time where a message carries none."""
+    stamp = np.asarray(series.stamp, dtype=float)
+    return np.where(np.isfinite(stamp), stamp, series.t)
+
+
+def _align(run: RunData) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[str]]:
+    """Return absolute stamps, q, q_d, u at the state samples that have a reference."""
+    warnings: list[str] = []
+    js = run.get('/joint_states')
+    ref = run.get('/reference')
+    if not isinstance(ref, ArraySeries):
+        msg = f'{run.path}: /reference is not a Float64MultiArray topic'
+        raise BagError(msg)
+    try:
+        cols = [js.names.index(name) for name in JOINTS]
+    except ValueError:
+        msg = f'{run.path}: /joint_states names {list(js.names)} lack phi or ell'
+        raise BagError(msg) from None
+    need = ('phi_d', 'ell_d')
+    if not all(name in ref.names for name in need):
+        msg = (f'{run.path}: /reference does not carry the contract layout '
+               f'(elements {", ".join(ref.names)})')
+        raise BagError(msg)
+    ts, q, u = _monotonic(_stamps(js), js.position[:, cols], js.effort[:, cols])
+    tr, qr = _monotonic(_stamps(ref), np.column_stack([ref.column(n) for n in need]))
+    ok = np.all(np.isfinite(qr), axis=1)
+    tr, qr = tr[ok], qr[ok]
+    if tr.size < 2:
+        msg = f'{run.path}: fewer than 2 usable /reference samples'
+        raise BagError(msg)
+    inside = (ts >= tr[0]) & (ts <= tr[-1])
+    if inside.sum() < 2:
+        msg = f'{run.path}: /joint_states and /reference stamps do not overlap'
+        raise BagError(msg)
+    if not inside.all():
+        warnings.append(f'{int((~inside).sum())} state samples outside the reference time '
+                        'range were left out')
+    ts, q, u = ts[inside], q[inside], u[inside]
+    finite = np.all(np.isfinite(q), axis=1) & np.all(np.isfinite(u), axis=1)
+    if not finite.all():
+        warnings.append(f'{int((~finite).sum())} state samples with non-finite values '
+                        'were left out')
+        ts, q, u = ts[finite], q[finite], u[finite]
+    if ts.size < 2:
+        msg = f'{run.path}: fewer than 2 usable /joint_states samples'
+        raise BagError(msg)
+    return ts, q, _interp(ts, tr, qr), u, warnings
+
+
+def _disturbance(run: RunData, t0: float) -> tuple[dict[str, Any] | None, dict[str, float] | None]:
+    """Estimate and truth, each as (t, values (N, 2)) relative to t0, plus RMS of the gap."""
+    diag, true = run.diagnostics, run.disturbance
+    estimate = truth = None
+    names_hat = ('w_hat_phi', 'w_hat_ell')
+    if diag is not None and all(n in diag.names for n in names_hat):
+        t, w_hat = _monotonic(_stamps(diag), np.column_stack([diag.column(n) for n in names_hat]))
+        estimate = (t - t0, w_hat)
+    if true is not None and all(n in true.names for n in ('w_phi', 'w_ell')):
+        columns = np.column_stack([true.column(n) for n in ('w_phi', 'w_ell')])
+        t, w = _monotonic(_stamps(true), columns)
+        truth = (t - t0, w)
+    if estimate is None and truth is None:
+        return None, None
+    rms = None
+    if estimate is not None and truth is not None:
+        te, we = estimate
+        ok = np.all(np.isfinite(we), axis=1)
+        tt, wt = truth
+        inside = (tt >= te[ok][0]) & (tt <= te[ok][-1]) if ok.sum() >= 2 else tt < tt[0]
+        if inside.sum() >= 2:
+            gap = _interp(tt[inside], te[ok], we[ok]) - wt[inside]
+            rms = {j: float(np.sqrt(np.nanmean(gap[:, i] ** 2))) for i, j in enumerate(JOINTS)}
+    return {'estimate': estimate, 'truth': truth}, rms
+
+
+def _segments(run: RunData, t0: float) -> list[dict[str, Any]]:
+    diag = run.diagnostics
+    if diag is None:
+        return []
+    stamps = _stamps(diag)
+    return [{'start': float(stamps[a] - t0), 'stop': float(stamps[b - 1] - t0),
+             'messages': b - a, 'labels': list(names)}
+            for a, b, names in diag.segments()]
+
+
+def _figures(result: AnalysisResult, dist: dict[str, Any] | None, out_dir: Path) -> list[Path]:
+    """Joint vs desired, tracking errors, inputs and disturbance estimate, as PNG files."""
+    from matplotlib.figure import Figure  # Agg canvas; imported here as it is slow to load
+
+    t, q, q_d, u = result.t, result.q, result.q_d, result.u
+    switches = [s['start'] for s in result.segments[1:]]
+    paths: list[Path] = []
+
+    def save(fig: Any, name: str) -> None:
+        for ax in fig.axes:
+            for x in switches:
+                ax.axvline(x, color='0.6', linestyle=':', linewidth=1)
+            ax.grid(True, alpha=0.3)
+        fig.axes[-1].set_xlabel('t (s)')
+        fig.tight_layout()
+        path = out_dir / name
+        fig.savefig(path, dpi=110)
+        paths.append(path)
+
+    for i, joint in enumerate(JOINTS):
+        fig = Figure(figsize=(7, 3.2))
+        ax = fig.subplots()
+        ax.plot(t, q_d[:, i], 'k--', linewidth=1, label=f'{joint}_d')
+        ax.plot(t, q[:, i], 'C0', linewidth=1, label=joint)
+        ax.set_ylabel(f'{joint} ({UNITS[joint]})')
+        ax.legend(loc='best')
+        save(fig, f'joint_{joint}.png')
+
+    fig = Figure(figsize=(7, 4.5))
+    axes = fig.subplots(2, 1, sharex=True)
+    for i, joint in enumerate(JOINTS):
+        axes[i].plot(t, q[:, i] - q_d[:, i], 'C3', linewidth=1)
+        axes[i].set_ylabel(f'e_{joint} ({UNITS[joint]})')
+    save(fig, 'tracking_error.png')
+
+    fig = Figure(figsize=(7, 4.5))
+    axes = fig.subplots(2, 1, sharex=True)
+    for i, name in enumerate(('u1', 'u2')):
+        axes[i].plot(t, u[:, i], 'C2', linewidth=1)
+        axes[i].set_ylabel(f'{name} (A)')
+    save(fig, 'inputs.png')
+
+    if dist is not None:
+        fig = Figure(figsize=(7, 4.5))
+        axes = fig.subplots(2, 1, sharex=True)
+        units = ('rad/s^2', 'm/s^2')
+        for i, joint in enumerate(JOINTS):
+            if dist['truth'] is not None:
+                tt, w = dist['truth']
+                axes[i].plot(tt, w[:, i], 'k', linewidth=1, label=f'w_{joint}')
+            if dist['estimate'] is not None:
+                te, w_hat = dist['estimate']
+                axes[i].plot(te, w_hat[:, i], 'C1--', linewidth=1, label=f'w_hat_{joint}')
+            axes[i].set_ylabel(f'w_{joint} ({units[i]})')
+            axes[i].legend(loc='best')
+        save(fig, 'disturbance.png')
+    return paths
+
+
+def analyze(path: Path | str, out_dir: Path | str | None = None, *, transient: float = 1.0,
+            figures: bool = True) -> AnalysisResult:
+    """
+    Analyse one run's bag and write ``metrics.json`` (and PNG figures) into ``out_dir``.
+
+    ``out_dir`` defaults to ``<bag>_analysis`` next to the bag. Raises BagError.
+    """
+    run = read_run(path, required=('/joint_states', '/reference'))
+    ts, q, q_d, u, warnings = _align(run)
+    t0 = float(ts[0])
+    t = ts - t0
+    try:
+        metrics = compute_metrics(t, q, q_d, u, transient=transient).as_dict()
+    except ValueError as exc:
+        msg = f'{run.path}: {exc}'
+        raise BagError(msg) from None
+    dist, rms = _disturbance(run, t0)
+    result = AnalysisResult(
+        bag=run.path, out_dir=None, closed=run.closed, truncated=run.truncated, t=t, q=q,
+        q_d=q_d, u=u, metrics=metrics, disturbance=rms, segments=_segments(run, t0),
+        warnings=run.warnings + warnings)
+    target = Path(out_dir) if out_dir is not None else _default_out_dir(run.path)
+    try:
+        target.mkdir(parents=True, exist_ok=True)
+        if figures:
+            result.figures = _figures(result, dist, target)
+        payload = {
+            'bag': str(run.path),
+            'closed': run.closed,
+            'truncated': run.truncated,
+            'metrics': metrics,
+            'disturbance_rms_error': rms,
+            'segments': result.segments,
+            'message_counts': {name: info.message_count for name, info in run.topics.items()},
+            'figures': [p.name for p in result.figures],
+            'warnings': result.warnings,
+        }
+        (target / 'metrics.json').write_text(json.dumps(payload, indent=1) + '\n', 'utf-8')
+    except OSError as exc:
+        msg = f'cannot write analysis to {target}: {exc.strerror or exc}'
+        raise BagError(msg) from None
+    result.out_dir = target
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line: ``analyze BAG [-o DIR]``; prints a summary, exit 2 on errors."""
+    parser = argparse.ArgumentParser(prog='analyze', description=__doc__.strip().splitlines()[0])
+    parser.add_argument('bag', help='bag directory, metadata.yaml or .mcap file')
+    parser.add_argument('-o', '--out-dir', help='output directory (default: <bag>_analysis)')
+    parser.add_argument('--transient', type=float, default=1.0,
+                        help='seconds excluded from the steady metrics (default 1)')
+    parser.add_argument('--no-figures', action='store_true', help='write metrics.json only')
+    options = parser.parse_args(argv)
+    try:
+        result = analyze(options.bag, options.out_dir, transient=options.transient,
+                         figures=not options.no_figures)
+    except BagError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+    print(result.summary())
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

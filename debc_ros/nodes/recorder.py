@@ -1,0 +1,383 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Record a run's topics into a rosbag2 MCAP bag, as ``ros2 bag record`` would.
+
+Messages are taken as wire bytes (``raw=True``) and written with the node clock's time, so with
+``use_sim_time`` a lockstep run is recorded in simulated time. SIGINT and SIGTERM only set a
+flag: the recorder then takes what its subscriptions already hold, closes the bag and writes
+metadata.yaml. A chunk is flushed every ``flush_period`` s, so even SIGKILL loses at most that.
+
+Subscriptions are reliable, volatile, keep-last ``qos_depth`` (1000 by default: one second of
+a 1 kHz topic buffered while the recorder is busy, e.g. compressing a chunk). A publisher that
+offers only best effort is detected through the incompatible-QoS event and the subscription is
+recreated as best effort.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass, field
+from datetime import datetime
+import importlib
+import signal
+import sys
+import time
+from typing import Any
+
+from debc_ros.bag.errors import BagError
+from debc_ros.bag.topics import CONTRACT_TYPES, RUN_TOPICS
+from debc_ros.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, Writer
+from rcl_interfaces.msg import ParameterDescriptor
+import rclpy
+from rclpy.event_handler import QoSSubscriptionMatchedInfo, SubscriptionEventCallbacks
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import (
+    QoSDurabilityPolicy,
+    QoSHistoryPolicy,
+    QoSPolicyKind,
+    QoSProfile,
+    QoSReliabilityPolicy,
+)
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability
+from rosbags.interfaces import QosTime
+
+__all__ = ['Recorder', 'StopFlag', 'main', 'message_class', 'qos_from_profile']
+
+_NS = 1_000_000_000
+
+
+def message_class(msgtype: str) -> type:
+    """Import a message class from ``pkg/msg/Name``."""
+    try:
+        package, kind, name = msgtype.split('/')
+        return getattr(importlib.import_module(f'{package}.{kind}'), name)
+    except (ValueError, ImportError, AttributeError):
+        msg = f'message type {msgtype} is not available in this environment'
+        raise BagError(msg) from None
+
+
+def _qos_time(duration: Any) -> QosTime:
+    sec, nsec = divmod(int(duration.nanoseconds), _NS)
+    return QosTime(sec, nsec)
+
+
+def qos_from_profile(profile: QoSProfile) -> Qos:
+    """Convert an rclpy profile (as discovery reports it) to rosbags' form for metadata."""
+    return Qos(
+        QosHistory(int(profile.history)),
+        int(profile.depth),
+        QosReliability(int(profile.reliability)),
+        QosDurability(int(profile.durability)),
+        _qos_time(profile.deadline),
+        _qos_time(profile.lifespan),
+        QosLiveliness(int(profile.liveliness)),
+        _qos_time(profile.liveliness_lease_duration),
+        bool(profile.avoid_ros_namespace_conventions),
+    )
+
+
+class StopFlag:
+    """SIGINT/SIGTERM set a flag instead of raising, so no write is cut in half."""
+
+    def __init__(self) -> None:
+        self.signal: int | None = None
+        for number in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(number, self._handle)
+
+    def _handle(self, number: int, frame: Any) -> None:
+        del frame
+        self.signal = number
+
+    def __bool__(self) -> bool:
+        return self.signal is not None
+
+
+@dataclass
+class _Topic:
+    """Per-topic recording state."""
+
+    name: str
+    msgtype: str
+    reliability: QoSReliabilityPolicy = QoSReliabilityPolicy.RELIABLE
+    subscription: Any = None
+    connection: Any = None
+    count: int = 0
+    matched: int = 0
+    publishers: dict[str, Qos] = field(default_factory=dict)
+    downgrade: bool = False
+
+
+class Recorder(Node):
+    """Subscribes to the run's topics and writes every message to one bag."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('recorder', **kwargs)
+        stamp = datetime.now().strftime('%Y%m%d_%H%M%S')
+        self._declare('output', f'runs/run_{stamp}', 'bag directory to create (must not exist)')
+        self._declare('topics', list(RUN_TOPICS), 'topics to record')
+        self._declare('compression', 'none', f'one of {", ".join(COMPRESSIONS)}')
+        self._declare('chunk_size', DEFAULT_CHUNK_SIZE, 'MCAP chunk bound in bytes')
+        self._declare('flush_period', 1.0, 'close a chunk at least this often, s')
+        self._declare('qos_depth', 1000, 'keep-last depth of each subscription')
+        self._declare('wait_for', 0, 'publishers to expect; a warning if not matched in time')
+        self._declare('wait_timeout', 10.0, 'time to wait for wait_for publishers, s')
+        self._declare('discovery_period', 0.5, 'graph poll period for topics of unknown type, s')
+        output = self.get_parameter('output').value
+        self._topics_wanted = [str(t) for t in self.get_parameter('topics').value]
+        self._depth = int(self.get_parameter('qos_depth').value)
+        self._wait_for = int(self.get_parameter('wait_for').value)
+        self._wait_deadline = time.monotonic() + float(self.get_parameter('wait_timeout').value)
+        if self._depth < 1:
+            msg = f'qos_depth must be at least 1, got {self._depth}'
+            raise BagError(msg)
+        self._writer = Writer(output, compression=str(self.get_parameter('compression').value),
+                              chunk_size=int(self.get_parameter('chunk_size').value))
+        self._writer.open()
+        self.output = self._writer.path
+        self._now = self.get_clock().now
+        self._zero_time_warned = False
+        self.received = 0
+        self._ready_logged = self._wait_for <= 0
+        self._topics: dict[str, _Topic] = {}
+        for name in self._topics_wanted:
+            msgtype = CONTRACT_TYPES.get(name)
+            if msgtype is not None:
+                self._subscribe(_Topic(name, msgtype))
+        self.create_timer(float(self.get_parameter('flush_period').value), self._on_flush)
+        self.create_timer(float(self.get_parameter('discovery_period').value), self._on_discover)
+        self.get_logger().info(
+            f'recording to {self.output}: {", ".join(self._topics_wanted)}'
+            + (f' (waiting for {self._wait_for} publishers)' if self._wait_for > 0 else ''))
+
+    def _declare(self, name: str, default: Any, description: str) -> None:
+        self.declare_parameter(name, default, ParameterDescriptor(
+            description=description, read_only=True))
+
+    def _subscribe(self, topic: _Topic) -> None:
+        """Create (or recreate) the raw subscription of one topic."""
+        if topic.subscription is not None:
+            self.destroy_subscription(topic.subscription)
+        qos = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=self._depth,
+                         reliability=topic.reliability,
+                         durability=QoSDurabilityPolicy.VOLATILE)
+        events = SubscriptionEventCallbacks(
+            matched=lambda info, t=topic: self._on_matched(t, info),
+            incompatible_qos=lambda info, t=topic: self._on_incompatible(t, info))
+        topic.subscription = self.create_subscription(
+            message_class(topic.msgtype), topic.name, self._callback(topic), qos,
+            event_callbacks=events, raw=True)
+        self._topics[topic.name] = topic
+
+    def _callback(self, topic: _Topic) -> Any:
+        writer = self._writer
+        now = self._now
+
+        def on_message(data: bytes) -> None:
+            stamp = now().nanoseconds
+            if topic.connection is None:
+                self._add_connection(topic)
+            if stamp == 0 and not self._zero_time_warned:
+                self._zero_time_warned = True
+                self.get_logger().warning('node clock reads 0 (use_sim_time without /clock)')
+            writer.write(topic.connection, stamp, data)
+            topic.count += 1
+            self.received += 1
+
+        return on_message
+
+    def _add_connection(self, topic: _Topic) -> None:
+        """Add the topic to the bag at its first message, with its publishers' offers."""
+        type_hash = self._refresh_publishers(topic)
+        topic.connection = self._writer.add_topic(
+            topic.name, topic.msgtype, offered_qos_profiles=list(topic.publishers.values()),
+            type_hash=type_hash)
+
+    def _refresh_publishers(self, topic: _Topic) -> str | None:
+        """Collect offered QoS of the topic's publishers and log new ones; return a type hash."""
+        type_hash = None
+        for info in self.get_publishers_info_by_topic(topic.name):
+            if info.topic_type.replace('/msg/', '/') != topic.msgtype.replace('/msg/', '/'):
+                continue
+            text = str(info.topic_type_hash)
+            if text.startswith('RIHS01_'):
+                type_hash = text
+            gid = bytes(info.endpoint_gid).hex()
+            if gid in topic.publishers:
+                continue
+            qos = qos_from_profile(info.qos_profile)
+            topic.publishers[gid] = qos
+            node = f'{info.node_namespace.rstrip("/")}/{info.node_name}'
+            self.get_logger().info(
+                f'publisher {node} on {topic.name}: {qos.reliability.name.lower()}, '
+                f'{qos.durability.name.lower()}')
+        if topic.connection is not None:
+            self._writer.add_offered_qos(topic.connection, list(topic.publishers.values()))
+        return type_hash
+
+    def _on_matched(self, topic: _Topic, info: QoSSubscriptionMatchedInfo) -> None:
+        topic.matched = info.current_count
+        if topic.connection is None and info.current_count > 0:
+            # Adding the topic now keeps the graph query out of the first message's latency.
+            self._add_connection(topic)
+        if not self._ready_logged and self.matched_publishers() >= self._wait_for:
+            self._ready_logged = True
+            self.get_logger().info(f'all {self._wait_for} expected publishers matched')
+
+    def _on_incompatible(self, topic: _Topic, info: Any) -> None:
+        if (info.last_policy_kind == QoSPolicyKind.RELIABILITY
+                and topic.reliability == QoSReliabilityPolicy.RELIABLE):
+            topic.downgrade = True
+
+    def matched_publishers(self) -> int:
+        """Return the number of publishers currently matched over all topics."""
+        return sum(topic.matched for topic in self._topics.values())
+
+    def _on_flush(self) -> None:
+        self._writer.flush()
+        for topic in list(self._topics.values()):
+            if topic.downgrade:
+                topic.downgrade = False
+                topic.reliability = QoSReliabilityPolicy.BEST_EFFORT
+                self.get_logger().warning(
+                    f'{topic.name}: a publisher offers only best effort; subscribing best effort')
+                self._subscribe(topic)
+            if topic.matched or topic.connection is not None:
+                self._refresh_publishers(topic)
+        if not self._ready_logged and time.monotonic() > self._wait_deadline:
+            self._ready_logged = True
+            self.get_logger().warning(
+                f'only {self.matched_publishers()} of {self._wait_for} expected publishers '
+                'matched; recording anyway')
+
+    def _on_discover(self) -> None:
+        """Subscribe to requested topics of types outside the contract once they appear."""
+        missing = [t for t in self._topics_wanted if t not in self._topics]
+        if not missing:
+            return
+        found = dict(self.get_topic_names_and_types())
+        for name in missing:
+            types = found.get(name)
+            if types:
+                try:
+                    self._subscribe(_Topic(name, types[0]))
+                except BagError as exc:
+                    self.get_logger().error(f'{name}: {exc}')
+                    self._topics_wanted.remove(name)
+
+    def drain(self, executor: Any, limit: float = 2.0) -> None:
+        """Run callbacks until the subscriptions are empty (or ``limit`` s): nothing is lost."""
+        deadline = time.monotonic() + limit
+        idle = 0
+        while idle < 2 and time.monotonic() < deadline:
+            before = self.received
+            executor.spin_once(timeout_sec=0.02)
+            idle = idle + 1 if self.received == before else 0
+
+    def close_bag(self) -> None:
+        """Flush and close the bag: the MCAP summary and metadata.yaml are written."""
+        if self._writer.storage is None:
+            return
+        for topic in self._topics.values():
+            if topic.connection is not None:
+                self._refresh_publishers(topic)
+        self._writer.close()
+        counts = ', '.join(f'{t.name} {t.count}' for t in self._topics.values() if t.count)
+        self.get_logger().info(f'closed {self.output}: {self.received} messages ({counts})')
+
+
+def _parse_args(argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog='recorder', description=__doc__.strip().splitlines()[0])
+    parser.add_argument('-o', '--output', help='bag directory to create')
+    parser.add_argument('--topics', nargs='+', help=f'topics (default: {" ".join(RUN_TOPICS)})')
+    parser.add_argument('--clock', action='store_true', help='also record /clock')
+    parser.add_argument('--compression', choices=COMPRESSIONS)
+    parser.add_argument('--chunk-size', type=int, help='MCAP chunk bound, bytes')
+    parser.add_argument('--flush-period', type=float, help='flush a chunk at least every S s')
+    parser.add_argument('--qos-depth', type=int, help='subscription keep-last depth')
+    parser.add_argument('--wait-for', type=int, help='number of publishers to expect')
+    parser.add_argument('--wait-timeout', type=float, help='seconds to wait for them')
+    parser.add_argument('--duration', type=float, default=0.0,
+                        help='stop after S s (default: until SIGINT/SIGTERM)')
+    parser.add_argument('--executor', choices=('events', 'single'), default='events',
+                        help='rclpy executor (default: events)')
+    return parser.parse_args(argv)
+
+
+def _overrides(options: argparse.Namespace) -> list[Parameter]:
+    topics = options.topics
+    if options.clock:
+        topics = [*(topics or RUN_TOPICS), '/clock']
+    values = {
+        'output': options.output,
+        'topics': topics,
+        'compression': options.compression,
+        'chunk_size': options.chunk_size,
+        'flush_period': options.flush_period,
+        'qos_depth': options.qos_depth,
+        'wait_for': options.wait_for,
+        'wait_timeout': options.wait_timeout,
+    }
+    return [Parameter(name, value=value) for name, value in values.items() if value is not None]
+
+
+def _executor(kind: str) -> Any:
+    if kind == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    return SingleThreadedExecutor()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Record until SIGINT/SIGTERM (or ``--duration``); exit 2 with one line on errors."""
+    options = _parse_args(remove_ros_args(sys.argv if args is None else args)[1:])
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopFlag()
+    node = None
+    code = 0
+    try:
+        node = Recorder(parameter_overrides=_overrides(options))
+        executor = _executor(options.executor)
+        executor.add_node(node)
+        end = time.monotonic() + options.duration if options.duration > 0 else float('inf')
+        while not stop and rclpy.ok() and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.1)
+        if rclpy.ok():
+            node.drain(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except BagError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        code = 2
+    finally:
+        for number in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(number, signal.SIG_IGN)
+        if node is not None:
+            try:
+                node.close_bag()
+            except BagError as exc:
+                print(f'error: {exc}', file=sys.stderr)
+                code = 2
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,259 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Play a bag's messages with their recorded timing, as ``ros2 bag play`` would.
+
+The recorded CDR bytes are published unchanged (rclpy publishes ``bytes`` as serialized data).
+Publishers offer what the recorded publishers offered when they all agree (as rosbag2 does),
+otherwise reliable and volatile; depth is large so that 1 kHz playback is not overwritten
+before it is acknowledged. Playback starts once every topic has matched a subscription (or the
+wait timed out) and ends by waiting until everything sent is acknowledged.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+import signal
+import sys
+import time
+from typing import Any
+
+from debc_ros.bag.errors import BagError
+from debc_ros.bag.reader import Bag, open_bag
+from debc_ros.bag.writer import qos_from_dict
+from debc_ros.nodes.recorder import message_class, StopFlag
+import rclpy
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import (
+    QoSDurabilityPolicy,
+    QoSHistoryPolicy,
+    QoSProfile,
+    QoSReliabilityPolicy,
+)
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
+from rosgraph_msgs.msg import Clock
+
+__all__ = ['Player', 'main', 'playback_qos']
+
+_NS = 1_000_000_000
+#: Sleeps shorter than this are skipped; a message is then sent up to this much early, s.
+_MIN_SLEEP = 0.0002
+
+
+def playback_qos(offered: tuple[dict[str, Any], ...], depth: int) -> QoSProfile:
+    """Offer what every recorded publisher offered, if they agree; reliable volatile if not."""
+    reliability = QoSReliabilityPolicy.RELIABLE
+    durability = QoSDurabilityPolicy.VOLATILE
+    profiles = [qos_from_dict(item) for item in offered]
+    if profiles:
+        kinds = {(p.reliability.value, p.durability.value) for p in profiles}
+        if len(kinds) == 1:
+            rel, dur = kinds.pop()
+            if rel in (1, 2):
+                reliability = QoSReliabilityPolicy(rel)
+            if dur in (1, 2):
+                durability = QoSDurabilityPolicy(dur)
+    return QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=reliability, durability=durability)
+
+
+@dataclass
+class _Options:
+    rate: float = 1.0
+    loop: bool = False
+    start_offset: float = 0.0
+    clock: float = 0.0
+    wait_for: int = 1
+    wait_timeout: float = 10.0
+    depth: int = 1000
+
+
+class Player(Node):
+    """Publishes one bag's topics; the timing loop is :meth:`play`."""
+
+    def __init__(self, bag: Bag, topics: list[str] | None, remap: dict[str, str],
+                 options: _Options) -> None:
+        super().__init__('replay')
+        self.bag = bag
+        self.options = options
+        chosen = [t for t in bag.topics if topics is None or t in topics]
+        if topics is not None:
+            unknown = sorted(set(topics) - set(bag.topics))
+            if unknown:
+                msg = f'{bag.path}: no topic {", ".join(unknown)} in bag'
+                raise BagError(msg)
+        if options.clock > 0:
+            chosen = [t for t in chosen if t != '/clock']
+        self.topics = [t for t in chosen if bag.topics[t].message_count > 0]
+        if not self.topics:
+            msg = f'{bag.path}: nothing to play'
+            raise BagError(msg)
+        self.publishers_by_topic: dict[str, Any] = {}
+        for name in self.topics:
+            info = bag.topics[name]
+            self.publishers_by_topic[name] = self.create_publisher(
+                message_class(info.msgtype), remap.get(name, name),
+                playback_qos(info.offered_qos_profiles, options.depth))
+        self.clock_publisher = (self.create_publisher(Clock, '/clock', 10)
+                                if options.clock > 0 else None)
+        self.sent = dict.fromkeys(self.topics, 0)
+
+    def wait_for_subscribers(self, stop: StopFlag) -> bool:
+        """Block until each publisher has ``wait_for`` subscriptions; False on timeout."""
+        if self.options.wait_for <= 0:
+            return True
+        deadline = time.monotonic() + self.options.wait_timeout
+        while not stop:
+            lacking = [t for t, p in self.publishers_by_topic.items()
+                       if p.get_subscription_count() < self.options.wait_for]
+            if not lacking:
+                return True
+            if time.monotonic() > deadline:
+                self.get_logger().warning(
+                    f'no subscriber matched for {", ".join(lacking)}; playing anyway')
+                return False
+            time.sleep(0.01)
+        return False
+
+    def _publish_clock(self, bag_ns: int) -> None:
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(bag_ns, _NS)
+        self.clock_publisher.publish(msg)
+
+    def play(self, stop: StopFlag) -> None:
+        """Publish with recorded spacing divided by ``rate``; repeat with ``loop``."""
+        publishers = self.publishers_by_topic
+        rate = self.options.rate
+        clock_period = int(_NS / self.options.clock) if self.options.clock > 0 else 0
+        begin = self.bag.first_time()
+        first = begin + int(self.options.start_offset * _NS)
+        while not stop:
+            start_wall = time.monotonic()
+            next_clock = first
+            for message in self.bag.messages(self.topics):
+                if stop:
+                    break
+                if message.log_time < first:
+                    continue
+                due = start_wall + (message.log_time - first) / _NS / rate
+                while clock_period and next_clock <= message.log_time:
+                    self._sleep_until(start_wall + (next_clock - first) / _NS / rate)
+                    self._publish_clock(next_clock)
+                    next_clock += clock_period
+                self._sleep_until(due)
+                publishers[message.topic].publish(message.data)
+                self.sent[message.topic] += 1
+            if not self.options.loop:
+                break
+
+    @staticmethod
+    def _sleep_until(when: float) -> None:
+        delay = when - time.monotonic()
+        if delay > _MIN_SLEEP:
+            time.sleep(delay)
+
+    def wait_acked(self, timeout: float = 5.0) -> bool:
+        """Wait until every subscription acknowledged what was sent (reliable topics)."""
+        ok = True
+        for pub in self.publishers_by_topic.values():
+            ok = pub.wait_for_all_acked(Duration(seconds=timeout)) and ok
+        return ok
+
+
+def _parse_args(argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog='replay', description=__doc__.strip().splitlines()[0])
+    parser.add_argument('bag', help='bag directory, metadata.yaml or .mcap file')
+    parser.add_argument('-r', '--rate', type=float, default=1.0, help='playback speed factor')
+    parser.add_argument('-l', '--loop', action='store_true', help='play again and again')
+    parser.add_argument('--topics', nargs='+', help='play only these topics')
+    parser.add_argument('--remap', action='append', default=[], metavar='OLD:=NEW',
+                        help='publish topic OLD as NEW (repeatable)')
+    parser.add_argument('--start-offset', type=float, default=0.0,
+                        help='skip the first S s of the bag')
+    parser.add_argument('--clock', type=float, nargs='?', const=40.0, default=0.0,
+                        metavar='HZ', help='publish /clock from bag time (default 40 Hz); '
+                        "the bag's own /clock is then not played")
+    parser.add_argument('--wait-for', type=int, default=1,
+                        help='subscriptions each topic needs before playing (0: do not wait)')
+    parser.add_argument('--wait-timeout', type=float, default=10.0,
+                        help='give up waiting after S s and play anyway')
+    parser.add_argument('--qos-depth', type=int, default=1000, help='publisher keep-last depth')
+    options = parser.parse_args(argv)
+    if not options.rate > 0:
+        parser.error(f'--rate must be positive, got {options.rate}')
+    if options.start_offset < 0:
+        parser.error(f'--start-offset must not be negative, got {options.start_offset}')
+    if options.clock < 0:
+        parser.error(f'--clock must not be negative, got {options.clock}')
+    if options.qos_depth < 1:
+        parser.error(f'--qos-depth must be at least 1, got {options.qos_depth}')
+    return options
+
+
+def _remaps(items: list[str]) -> dict[str, str]:
+    remap = {}
+    for item in items:
+        old, sep, new = item.partition(':=')
+        if not sep or not old or not new:
+            msg = f'--remap wants OLD:=NEW, got {item!r}'
+            raise BagError(msg)
+        remap[old] = new
+    return remap
+
+
+def main(args: list[str] | None = None) -> int:
+    """Play a bag; exit 2 with one line on errors."""
+    options = _parse_args(remove_ros_args(sys.argv if args is None else args)[1:])
+    try:
+        remap = _remaps(options.remap)
+        bag = open_bag(options.bag)
+    except BagError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopFlag()
+    node = None
+    code = 0
+    try:
+        node = Player(bag, options.topics, remap, _Options(
+            rate=options.rate, loop=options.loop, start_offset=options.start_offset,
+            clock=options.clock, wait_for=options.wait_for, wait_timeout=options.wait_timeout,
+            depth=options.qos_depth))
+        node.get_logger().info(f'playing {bag.path}: {", ".join(node.topics)}')
+        node.wait_for_subscribers(stop)
+        node.play(stop)
+        node.wait_acked()
+        total = sum(node.sent.values())
+        node.get_logger().info(f'played {total} messages')
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except BagError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        code = 2
+    finally:
+        for number in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(number, signal.SIG_IGN)
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

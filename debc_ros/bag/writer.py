@@ -43,7 +43,7 @@ from rosbags.interfaces import (
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin
 from rosbags.rosbag2 import Writer as _Rosbag2Writer
 from rosbags.rosbag2.errors import WriterError
-from rosbags.typesys import get_typestore, Stores
+from rosbags.typesys import get_typestore, Stores, TypesysError
 from rosbags.typesys.store import Typestore
 import yaml
 import zstandard
@@ -268,13 +268,13 @@ class Writer(_Rosbag2Writer):
         if msgdef is None:
             try:
                 msgdef, _ = store.generate_msgdef(msgtype, ros_version=2)
-            except KeyError:
+            except (KeyError, TypesysError):
                 msg = f'unknown message type {msgtype}; pass its definition'
                 raise BagError(msg) from None
         if not type_hash:
             try:
                 type_hash = store.hash_rihs01(msgtype)
-            except KeyError:
+            except (KeyError, TypesysError):
                 msg = f'unknown message type {msgtype}; pass its RIHS01 hash'
                 raise BagError(msg) from None
         try:

@@ -54,13 +54,37 @@ from rclpy.qos import (
     QoSReliabilityPolicy,
 )
 from rclpy.signals import SignalHandlerOptions
-from rclpy.utilities import remove_ros_args
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability
 from rosbags.interfaces import QosTime
 
-__all__ = ['Recorder', 'StopFlag', 'main', 'message_class', 'qos_from_profile']
+__all__ = ['Recorder', 'StopFlag', 'main', 'message_class', 'qos_from_profile',
+           'split_ros_args']
 
 _NS = 1_000_000_000
+
+
+def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
+    """
+    Split ``argv`` into this program's arguments and the ``--ros-args`` part (with argv[0]).
+
+    Unlike rclpy's remove_ros_args this keeps ``OLD:=NEW`` values of our own options, which rcl
+    would otherwise take for (deprecated) remapping rules.
+    """
+    own: list[str] = []
+    ros: list[str] = argv[:1]
+    in_ros = False
+    for token in argv[1:]:
+        if token == '--ros-args':
+            in_ros = True
+            ros.append(token)
+        elif in_ros and token == '--':
+            in_ros = False
+            ros.append(token)
+        elif in_ros:
+            ros.append(token)
+        else:
+            own.append(token)
+    return own, ros
 
 
 def message_class(msgtype: str) -> type:
@@ -121,6 +145,7 @@ class _Topic:
     count: int = 0
     matched: int = 0
     publishers: dict[str, Qos] = field(default_factory=dict)
+    logged: set[str] = field(default_factory=set)
     downgrade: bool = False
 
 
@@ -219,14 +244,16 @@ class Recorder(Node):
             if text.startswith('RIHS01_'):
                 type_hash = text
             gid = bytes(info.endpoint_gid).hex()
-            if gid in topic.publishers:
-                continue
-            qos = qos_from_profile(info.qos_profile)
-            topic.publishers[gid] = qos
-            node = f'{info.node_namespace.rstrip("/")}/{info.node_name}'
-            self.get_logger().info(
-                f'publisher {node} on {topic.name}: {qos.reliability.name.lower()}, '
-                f'{qos.durability.name.lower()}')
+            if gid not in topic.publishers:
+                topic.publishers[gid] = qos_from_profile(info.qos_profile)
+            # Discovery may report the endpoint before its node's name; log once it is known.
+            if gid not in topic.logged and not info.node_name.startswith('_NODE_NAME_UNKNOWN'):
+                topic.logged.add(gid)
+                qos = topic.publishers[gid]
+                node = f'{info.node_namespace.rstrip("/")}/{info.node_name}'
+                self.get_logger().info(
+                    f'publisher {node} on {topic.name}: {qos.reliability.name.lower()}, '
+                    f'{qos.durability.name.lower()}')
         if topic.connection is not None:
             self._writer.add_offered_qos(topic.connection, list(topic.publishers.values()))
         return type_hash
@@ -346,8 +373,9 @@ def _executor(kind: str) -> Any:
 
 def main(args: list[str] | None = None) -> int:
     """Record until SIGINT/SIGTERM (or ``--duration``); exit 2 with one line on errors."""
-    options = _parse_args(remove_ros_args(sys.argv if args is None else args)[1:])
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    own, ros_args = split_ros_args(sys.argv if args is None else args)
+    options = _parse_args(own)
+    rclpy.init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)
     stop = StopFlag()
     node = None
     code = 0

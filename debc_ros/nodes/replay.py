@@ -34,7 +34,7 @@ from typing import Any
 from debc_ros.bag.errors import BagError
 from debc_ros.bag.reader import Bag, open_bag
 from debc_ros.bag.writer import qos_from_dict
-from debc_ros.nodes.recorder import message_class, StopFlag
+from debc_ros.nodes.recorder import message_class, split_ros_args, StopFlag
 import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
@@ -46,7 +46,6 @@ from rclpy.qos import (
     QoSReliabilityPolicy,
 )
 from rclpy.signals import SignalHandlerOptions
-from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
 __all__ = ['Player', 'main', 'playback_qos']
@@ -219,14 +218,15 @@ def _remaps(items: list[str]) -> dict[str, str]:
 
 def main(args: list[str] | None = None) -> int:
     """Play a bag; exit 2 with one line on errors."""
-    options = _parse_args(remove_ros_args(sys.argv if args is None else args)[1:])
+    own, ros_args = split_ros_args(sys.argv if args is None else args)
+    options = _parse_args(own)
     try:
         remap = _remaps(options.remap)
         bag = open_bag(options.bag)
     except BagError as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)
     stop = StopFlag()
     node = None
     code = 0

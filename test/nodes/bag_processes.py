@@ -1,0 +1,89 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Start recorder, replay and feed processes for the bag node tests, and stop them by signal."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+from typing import Callable
+
+ROOT = Path(__file__).resolve().parents[2]
+FEED = Path(__file__).with_name('run_feed.py')
+
+
+class Process:
+    """A node in its own session, so that a signal reaches it as it would from a terminal."""
+
+    def __init__(self, args: list[str], log: Path) -> None:
+        self.log = log
+        self._handle = log.open('w')
+        self.proc = subprocess.Popen([sys.executable, *args], cwd=ROOT, stdout=self._handle,
+                                     stderr=subprocess.STDOUT, start_new_session=True)
+
+    def send(self, number: int) -> None:
+        os.killpg(self.proc.pid, number)
+
+    def wait(self, timeout: float = 30.0) -> int:
+        try:
+            return self.proc.wait(timeout=timeout)
+        finally:
+            if self.proc.poll() is None:
+                self.send(signal.SIGKILL)
+                self.proc.wait()
+            self._handle.close()
+
+    def stop(self, number: int = signal.SIGINT, timeout: float = 30.0) -> int:
+        if self.proc.poll() is None:
+            self.send(number)
+        return self.wait(timeout)
+
+    def output(self) -> str:
+        if not self._handle.closed:
+            self._handle.flush()
+        return self.log.read_text()
+
+
+def recorder(output: Path, *args: str) -> Process:
+    return Process(['-m', 'debc_ros.nodes.recorder', '-o', str(output), *args],
+                   output.with_name(output.name + '.recorder.log'))
+
+
+def replay(bag: Path, log: Path, *args: str) -> Process:
+    return Process(['-m', 'debc_ros.nodes.replay', str(bag), *args], log)
+
+
+def feed(topics: list[str], count: int, rate: float = 1000.0, *args: str) -> dict:
+    """Publish ``count`` rounds once the recorder matched; return the feed's final report."""
+    proc = subprocess.run([sys.executable, str(FEED), '--topics', *topics, '--count', str(count),
+                           '--rate', str(rate), *args],
+                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    report = json.loads(proc.stdout.strip().splitlines()[-1])
+    return report
+
+
+def wait_until(condition: Callable[[], bool], timeout: float, what: str) -> None:
+    """Poll a condition (not a fixed sleep): fail with ``what`` if it never holds."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f'timed out waiting for {what}')
+        time.sleep(0.05)

@@ -235,11 +235,15 @@ def main(args: list[str] | None = None) -> int:
             rate=options.rate, loop=options.loop, start_offset=options.start_offset,
             clock=options.clock, wait_for=options.wait_for, wait_timeout=options.wait_timeout,
             depth=options.qos_depth))
-        node.get_logger().info(f'playing {bag.path}: {", ".join(node.topics)}')
+        node.get_logger().info(f'opened {bag.path}: {", ".join(node.topics)}')
         node.wait_for_subscribers(stop)
+        node.get_logger().info('playing')
+        started = time.monotonic()
         node.play(stop)
-        node.wait_acked()
         total = sum(node.sent.values())
+        node.get_logger().info(f'sent {total} messages in {time.monotonic() - started:.3f} s')
+        if not node.wait_acked():
+            node.get_logger().warning('not every message was acknowledged')
         node.get_logger().info(f'played {total} messages')
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

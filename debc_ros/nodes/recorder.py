@@ -42,6 +42,7 @@ from debc_ros.bag.topics import CONTRACT_TYPES, RUN_TOPICS
 from debc_ros.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, Writer
 from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import QoSSubscriptionMatchedInfo, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -185,8 +186,12 @@ class Recorder(Node):
             msgtype = CONTRACT_TYPES.get(name)
             if msgtype is not None:
                 self._subscribe(_Topic(name, msgtype))
-        self.create_timer(float(self.get_parameter('flush_period').value), self._on_flush)
-        self.create_timer(float(self.get_parameter('discovery_period').value), self._on_discover)
+        # Housekeeping runs on the steady clock: simulated time may stand still or not exist yet.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(float(self.get_parameter('flush_period').value), self._on_flush,
+                          clock=steady)
+        self.create_timer(float(self.get_parameter('discovery_period').value), self._on_discover,
+                          clock=steady)
         self.get_logger().info(
             f'recording to {self.output}: {", ".join(self._topics_wanted)}'
             + (f' (waiting for {self._wait_for} publishers)' if self._wait_for > 0 else ''))

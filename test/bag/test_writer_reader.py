@@ -329,3 +329,20 @@ def test_writer_refuses_misuse(tmp_path):
         with pytest.raises(BagError, match='not added'):
             writer.write(foreign, 1, b'\0\1\0\0')
         other.close()
+
+
+def test_split_bag_reads_files_in_order(tmp_path):
+    first, second = tmp_path / 'a', tmp_path / 'b'
+    write_synthetic_run(first, 0.5, topics=('/joint_states',), start=10.0)
+    write_synthetic_run(second, 0.5, topics=('/joint_states', '/reference'), start=10.5)
+    split = tmp_path / 'split'
+    split.mkdir()
+    (first / 'a.mcap').rename(split / 'split_0.mcap')
+    (second / 'b.mcap').rename(split / 'split_1.mcap')
+    info = yaml.safe_load((second / 'metadata.yaml').read_text())
+    info['rosbag2_bagfile_information']['relative_file_paths'] = ['split_0.mcap', 'split_1.mcap']
+    (split / 'metadata.yaml').write_text(yaml.safe_dump(info))
+    run = read_run(split)
+    assert run.closed and len(run.files) == 2
+    np.testing.assert_allclose(run.joint_states.stamp, 10.0 + np.arange(1000) / 1000, atol=1e-9)
+    assert len(run.reference) == 500

@@ -1,0 +1,356 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+``experiment``: run the arm, trajectory, controller and recorder as processes, then analyse.
+
+Like a launch file without ``ros2 launch``: every node is its own process in its own session
+(so a signal reaches its whole group), started in an order that loses nothing: the recorder
+first, then the trajectory generator and the controller, and the plant last, which does not
+publish before the controller and the recorder are subscribed to its state. A monitor node in
+this process follows the plant's state stamps for the progress display and stops the run at the
+requested simulated (lockstep) or wall-clock (realtime) duration, or when the plant reports a
+fault. Nodes are stopped with SIGINT (the recorder last, so it flushes and closes the bag), and
+the bag is analysed with debc_ros.bag.analyze, next to the same run in the offline simulator.
+
+``--compare`` runs every controller on the nominal and the disturbed case into
+``runs/<timestamp>/`` and writes report.md, metrics.json and summary.csv.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+import datetime
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+from typing import Sequence
+
+from debc_ros.bag.analyze import analyze
+from debc_ros.bag.errors import BagError
+from debc_ros.bag.report import RunSummary, write_report
+from debc_ros.core.controllers import REGISTRY
+from debc_ros.core.disturbance import CASES
+from debc_ros.core.simulator import simulate
+
+__all__ = ['ExperimentError', 'main', 'run_case', 'run_compare']
+
+COMPARE_ORDER = ('debc', 'adaptive', 'smc', 'computed_torque')
+PLANT_STATE_NAMES = {0: 'waiting', 1: 'running', 2: 'command timeout', 3: 'stopped (fault)'}
+STOPPED = 3
+# The publishers the recorder must have matched before the plant may start: /reference and the
+# controller's /controller/commands, /controller/diagnostics and /controller/loop_stats.
+EARLY_PUBLISHERS = 4
+STARTUP_TIMEOUT = 30.0   # s of wall clock for discovery and start-up
+STOP_TIMEOUT = 10.0      # s of wall clock a node gets to exit after SIGINT
+
+
+class ExperimentError(RuntimeError):
+    """A run could not be carried out; the message names the node and its log."""
+
+
+@dataclass
+class NodeProcess:
+    """A node started as its own process group, with its output in a log file."""
+
+    name: str
+    popen: subprocess.Popen
+    log: Path
+
+    def alive(self) -> bool:
+        return self.popen.poll() is None
+
+    def log_text(self) -> str:
+        try:
+            return self.log.read_text(errors='replace')
+        except OSError:
+            return ''
+
+    def stop(self, timeout: float = STOP_TIMEOUT) -> int:
+        """SIGINT the group, then SIGKILL if it does not exit in time; return the exit code."""
+        if self.alive():
+            try:
+                os.killpg(self.popen.pid, signal.SIGINT)
+            except ProcessLookupError:
+                pass
+            try:
+                self.popen.wait(timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.popen.pid, signal.SIGKILL)
+                self.popen.wait()
+        return self.popen.returncode
+
+
+def _start(name: str, module: str, args: Sequence[str], params: dict, log_dir: Path,
+           env: dict | None = None) -> NodeProcess:
+    argv = [sys.executable, '-m', module, *args, '--ros-args']
+    for key, value in params.items():
+        if isinstance(value, bool):
+            value = 'true' if value else 'false'
+        elif isinstance(value, (list, tuple)):
+            value = '[' + ', '.join(repr(float(v)) for v in value) + ']'
+        argv += ['-p', f'{key}:={value}']
+    log = log_dir / f'{name}.log'
+    handle = open(log, 'w')
+    popen = subprocess.Popen(argv, stdout=handle, stderr=subprocess.STDOUT,
+                             stdin=subprocess.DEVNULL, start_new_session=True, env=env)
+    handle.close()
+    return NodeProcess(name, popen, log)
+
+
+class Progress:
+    """One line per run on a terminal (rewritten in place), a few lines otherwise."""
+
+    def __init__(self, stream=sys.stderr) -> None:
+        self.stream = stream
+        self.tty = stream.isatty()
+        self._last_quarter = -1
+
+    def update(self, label: str, t: float, duration: float, wall: float) -> None:
+        speed = t / wall if wall > 0 else 0.0
+        text = f'{label}: t = {t:6.2f} / {duration:g} s ({speed:4.2f}x real time)'
+        if self.tty:
+            self.stream.write('\r' + text.ljust(78))
+            self.stream.flush()
+            return
+        quarter = int(4 * t / duration) if duration > 0 else 4
+        if quarter != self._last_quarter:
+            self._last_quarter = quarter
+            self.stream.write(text + '\n')
+
+    def line(self, text: str) -> None:
+        if self.tty:
+            self.stream.write('\r' + ' ' * 78 + '\r')
+        self.stream.write(text + '\n')
+        self.stream.flush()
+        self._last_quarter = -1
+
+
+class Monitor:
+    """An rclpy node in this process: plant state stamps, plant status, graph counts."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray
+
+        self._rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node('_experiment_monitor', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.latest_stamp = -1.0
+        self.samples = 0
+        self.plant_state = None
+        self.node.create_subscription(JointState, '/joint_states', self._on_state, 100)
+        self.node.create_subscription(Float64MultiArray, '/plant_simulator/status',
+                                      self._on_status, 10)
+
+    def _on_state(self, msg) -> None:
+        self.samples += 1
+        self.latest_stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+    def _on_status(self, msg) -> None:
+        labels = msg.layout.dim[0].label.split(',') if msg.layout.dim else []
+        if 'state' in labels:
+            self.plant_state = int(msg.data[msg.layout.data_offset + labels.index('state')])
+
+    def reset(self) -> None:
+        self.latest_stamp, self.samples, self.plant_state = -1.0, 0, None
+
+    def spin(self, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while True:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return
+            self.executor.spin_once(timeout_sec=min(remaining, 0.05))
+
+    def wait_for(self, condition, timeout: float, what: str, procs: list[NodeProcess]) -> None:
+        deadline = time.monotonic() + timeout
+        while not condition():
+            for p in procs:
+                if not p.alive():
+                    msg = (f'{p.name} exited with status {p.popen.returncode} while waiting '
+                           f'for {what}; see {p.log}')
+                    raise ExperimentError(msg)
+            if time.monotonic() > deadline:
+                msg = f'timed out after {timeout:g} s waiting for {what}'
+                raise ExperimentError(msg)
+            self.spin(0.05)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self._rclpy.try_shutdown(context=self.context)
+
+
+def _offline(controller: str, case: str, duration: float, rate: float, mode: str):
+    result = simulate(controller, case, duration=duration, rate=rate,
+                      delay_steps=0 if mode == 'lockstep' else 1)
+    return result.metrics.as_dict() if result.metrics is not None else None
+
+
+def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progress: Progress,
+             mode: str = 'lockstep', duration: float = 10.0, rate: float = 1000.0,
+             label: str = '') -> RunSummary:
+    """Run one controller on one case into ``out_dir`` and analyse its bag."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    bag = out_dir / 'bag'
+    lockstep = mode == 'lockstep'
+    common = {'mode': mode, 'use_sim_time': lockstep}
+    label = label or f'{controller}/{case} ({mode})'
+    monitor.reset()
+    procs: list[NodeProcess] = []
+    note = ''
+    wall0 = time.monotonic()
+    try:
+        recorder_args = ['-o', str(bag), '--wait-for', str(EARLY_PUBLISHERS)]
+        if lockstep:
+            recorder_args.append('--clock')
+        recorder = _start('recorder', 'debc_ros.nodes.recorder', recorder_args,
+                          {'use_sim_time': lockstep}, out_dir)
+        procs.append(recorder)
+        monitor.wait_for(lambda: monitor.node.count_subscribers('/joint_states') >= 2,
+                         STARTUP_TIMEOUT, 'the recorder to subscribe', procs)
+        procs.append(_start('trajectory_generator', 'debc_ros.nodes.trajectory_generator', [],
+                            {**common, 'rate': rate}, out_dir))
+        procs.append(_start('controller', 'debc_ros.nodes.controller', [],
+                            {**common, 'rate': rate, 'controller_type': controller}, out_dir))
+        monitor.wait_for(lambda: 'expected publishers matched' in recorder.log_text(),
+                         STARTUP_TIMEOUT, 'the recorder to match the controller', procs)
+        # Recorder, controller and this monitor: the plant starts once all three listen.
+        procs.append(_start('plant_simulator', 'debc_ros.nodes.plant_simulator', [],
+                            {**common, 'rate': rate, 'case': case,
+                             'wait_for_subscribers': 3}, out_dir))
+        started = time.monotonic()
+        limit = STARTUP_TIMEOUT + (duration * 5.0 if lockstep else duration * 2.0)
+        while monitor.latest_stamp < duration:
+            monitor.spin(0.1)
+            if monitor.plant_state == STOPPED:
+                note = 'the plant stopped on a model fault (see plant_simulator.log)'
+                break
+            for p in procs:
+                if not p.alive():
+                    msg = f'{p.name} exited with status {p.popen.returncode}; see {p.log}'
+                    raise ExperimentError(msg)
+            if time.monotonic() - started > limit:
+                msg = f'{label}: no progress past t = {monitor.latest_stamp:.3f} s in {limit:g} s'
+                raise ExperimentError(msg)
+            if monitor.latest_stamp >= 0:
+                progress.update(label, monitor.latest_stamp, duration, time.monotonic() - started)
+        wall = time.monotonic() - started
+    finally:
+        for p in reversed(procs):
+            if p.name != 'recorder':
+                p.stop()
+        for p in procs:
+            if p.name == 'recorder':
+                p.stop()
+    try:
+        result = analyze(bag, out_dir / 'analysis')
+        metrics, figures = result.metrics, list(result.figures)
+        if not result.closed:
+            note = (note + '; ' if note else '') + 'the bag was not closed'
+    except BagError as error:
+        metrics, figures = None, []
+        note = (note + '; ' if note else '') + f'analysis failed: {error}'
+    if note.startswith('the plant stopped'):
+        metrics = None
+    progress.line(f'{label}: done in {time.monotonic() - wall0:.1f} s'
+                  + (f' ({monitor.latest_stamp / wall:.2f}x real time)' if wall > 0 else '')
+                  + (f' - {note}' if note else ''))
+    return RunSummary(controller, case, bag, metrics, figures,
+                      offline=_offline(controller, case, duration, rate, mode), note=note,
+                      settings={'mode': mode, 'duration': duration, 'rate': rate})
+
+
+def run_compare(root: Path, mode: str = 'lockstep', duration: float = 10.0,
+                rate: float = 1000.0, controllers: Sequence[str] = COMPARE_ORDER,
+                cases: Sequence[str] = ('nominal', 'disturbed')) -> Path:
+    """Every controller on every case; returns the path of report.md."""
+    stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
+    out = root / stamp
+    out.mkdir(parents=True, exist_ok=False)
+    progress = Progress()
+    monitor = Monitor()
+    runs = []
+    total = len(controllers) * len(cases)
+    try:
+        for i, (name, case) in enumerate(((n, c) for n in controllers for c in cases), 1):
+            label = f'[{i}/{total}] {name}/{case} ({mode})'
+            runs.append(run_case(name, case, out / f'{name}_{case}', monitor, progress, mode,
+                                 duration, rate, label))
+    finally:
+        monitor.close()
+    return write_report(out, runs, 'debc_ros comparison experiment',
+                        {'mode': mode, 'duration': f'{duration:g} s', 'rate': f'{rate:g} Hz',
+                         'plant': 'true parameters of section 5, M = 1 kg',
+                         'started': stamp})
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog='experiment',
+        description='Run plant, trajectory, controller and recorder as processes; analyse.')
+    parser.add_argument('--compare', action='store_true',
+                        help='every controller on the nominal and disturbed case, with report')
+    parser.add_argument('--controller', default='debc', choices=sorted(REGISTRY),
+                        help='controller of a single run (default: debc)')
+    parser.add_argument('--case', default='disturbed', choices=sorted(CASES),
+                        help='disturbance case of a single run (default: disturbed)')
+    parser.add_argument('--realtime', action='store_true',
+                        help='wall-clock timers instead of the deterministic lockstep mode')
+    parser.add_argument('--duration', type=float, default=10.0, help='seconds per run')
+    parser.add_argument('--rate', type=float, default=1000.0, help='plant/controller rate, Hz')
+    parser.add_argument('--output', type=Path, default=Path('runs'),
+                        help='directory for runs (default: runs/)')
+    args = parser.parse_args(argv)
+    if not args.duration > 0 or not args.rate > 0:
+        parser.error('--duration and --rate must be > 0')
+    mode = 'realtime' if args.realtime else 'lockstep'
+    try:
+        if args.compare:
+            report = run_compare(args.output, mode, args.duration, args.rate)
+            print(f'report: {report}')
+            return 0
+        stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
+        out = args.output / stamp / f'{args.controller}_{args.case}'
+        monitor = Monitor()
+        try:
+            run = run_case(args.controller, args.case, out, monitor, Progress(), mode,
+                           args.duration, args.rate)
+        finally:
+            monitor.close()
+        report = write_report(out.parent, [run], 'debc_ros experiment',
+                              {'mode': mode, 'duration': f'{args.duration:g} s',
+                               'rate': f'{args.rate:g} Hz', 'started': stamp})
+        print(f'report: {report}')
+        return 0 if run.metrics is not None else 1
+    except (ExperimentError, OSError) as error:
+        print(f'error: {error}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print('error: interrupted', file=sys.stderr)
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -46,8 +46,43 @@ RUN = ['/joint_states', '/reference', '/controller/commands', '/controller/diagn
        '/controller/loop_stats', '/plant_simulator/disturbance']
 
 
+# Keys and order of rosbag2 Jazzy's metadata.yaml (rosbag2_storage/yaml.hpp, version 9).
+METADATA_KEYS = ['version', 'storage_identifier', 'duration', 'starting_time', 'message_count',
+                 'topics_with_message_count', 'compression_format', 'compression_mode',
+                 'relative_file_paths', 'files', 'custom_data', 'ros_distro']
+
+
 def _metadata(path):
     return yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+
+
+def _check_complete(bag, sent):
+    """Check a closed bag as rosbag2 Jazzy, rosbags and mcap-ros2-support see it."""
+    info = _metadata(bag)
+    assert list(info) == METADATA_KEYS
+    assert info['version'] == 9 and info['storage_identifier'] == 'mcap'
+    assert info['relative_file_paths'] == [f'{bag.name}.mcap']
+    counts = {e['topic_metadata']['name']: e['message_count']
+              for e in info['topics_with_message_count']}
+    assert counts == sent
+    assert info['message_count'] == sum(sent.values()) == info['files'][0]['message_count']
+    for entry in info['topics_with_message_count']:
+        meta = entry['topic_metadata']
+        assert meta['serialization_format'] == 'cdr'
+        assert meta['type_description_hash'].startswith('RIHS01_')
+        (qos,) = meta['offered_qos_profiles']
+        assert qos['reliability'] == 'reliable' and qos['durability'] == 'volatile'
+    with AnyReader([bag]) as reader:
+        seen = {}
+        for conn, _, raw in reader.messages():
+            reader.deserialize(raw, conn.msgtype)
+            seen[conn.topic] = seen.get(conn.topic, 0) + 1
+    assert seen == sent
+    with open(bag / f'{bag.name}.mcap', 'rb') as f:
+        decoded = sum(1 for _ in make_reader(f, decoder_factories=[DecoderFactory()])
+                      .iter_decoded_messages())
+    assert decoded == sum(sent.values())
+    return info
 
 
 def test_sigint_after_1khz_run_keeps_every_message(tmp_path):
@@ -60,18 +95,7 @@ def test_sigint_after_1khz_run_keeps_every_message(tmp_path):
     assert 'publisher /run_feed on /joint_states: reliable, volatile' in log
     assert 'all 6 expected publishers matched' in log
 
-    info = _metadata(bag)
-    assert info['version'] == 9 and info['storage_identifier'] == 'mcap'
-    counts = {e['topic_metadata']['name']: e['message_count']
-              for e in info['topics_with_message_count']}
-    assert counts == report['sent']
-    assert info['message_count'] == 6 * 3000
-    for entry in info['topics_with_message_count']:
-        meta = entry['topic_metadata']
-        assert meta['type_description_hash'].startswith('RIHS01_')
-        (qos,) = meta['offered_qos_profiles']
-        assert qos['reliability'] == 'reliable' and qos['durability'] == 'volatile'
-
+    _check_complete(bag, report['sent'])
     run = read_run(bag)
     assert run.closed and not run.truncated
     js = run.joint_states
@@ -79,24 +103,14 @@ def test_sigint_after_1khz_run_keeps_every_message(tmp_path):
     assert np.all(np.diff(js.t) >= 0)
     assert run.diagnostics.names == ('w_hat_phi', 'w_hat_ell')
 
-    with AnyReader([bag]) as reader:
-        assert sum(1 for _ in reader.messages()) == 18000
-        conn = next(c for c in reader.connections if c.topic == '/joint_states')
-        first = reader.deserialize(next(reader.messages([conn]))[2], conn.msgtype)
-        assert list(first.name) == ['phi', 'ell']
-    with open(bag / 'run.mcap', 'rb') as f:
-        decoded = sum(1 for _ in make_reader(f, decoder_factories=[DecoderFactory()])
-                      .iter_decoded_messages(topics=['/reference']))
-    assert decoded == 3000
-
 
 def test_sigterm_closes_a_compressed_bag(tmp_path):
     bag = tmp_path / 'term'
     rec = recorder(bag, '--topics', '/joint_states', '/reference', '--compression', 'chunk')
     report = feed(['/joint_states', '/reference'], 500)
     assert rec.stop(signal.SIGTERM) == 0, rec.output()
-    info = _metadata(bag)
-    assert info['message_count'] == 1000 and info['compression_mode'] == ''
+    info = _check_complete(bag, report['sent'])
+    assert info['compression_mode'] == '' and info['compression_format'] == ''
     with open(bag / 'term.mcap', 'rb') as f:
         summary = make_reader(f).get_summary()
     assert {c.compression for c in summary.chunk_indexes} == {'zstd'}

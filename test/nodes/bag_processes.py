@@ -29,6 +29,9 @@ ROOT = Path(__file__).resolve().parents[2]
 FEED = Path(__file__).with_name('run_feed.py')
 
 
+_LIVE: list[Process] = []
+
+
 class Process:
     """A node in its own session, so that a signal reaches it as it would from a terminal."""
 
@@ -37,6 +40,7 @@ class Process:
         self._handle = log.open('w')
         self.proc = subprocess.Popen([sys.executable, *args], cwd=ROOT, stdout=self._handle,
                                      stderr=subprocess.STDOUT, start_new_session=True)
+        _LIVE.append(self)
 
     def send(self, number: int) -> None:
         os.killpg(self.proc.pid, number)
@@ -59,6 +63,15 @@ class Process:
         if not self._handle.closed:
             self._handle.flush()
         return self.log.read_text()
+
+
+def reap() -> None:
+    """Kill what a failed test left running, so no stale node joins the next test's graph."""
+    while _LIVE:
+        process = _LIVE.pop()
+        if process.proc.poll() is None:
+            process.send(signal.SIGKILL)
+        process.wait(10)
 
 
 def recorder(output: Path, *args: str) -> Process:

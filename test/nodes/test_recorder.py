@@ -42,6 +42,13 @@ def _helpers():
 procs = _helpers()
 feed, recorder, wait_until = procs.feed, procs.recorder, procs.wait_until
 
+
+@pytest.fixture(autouse=True)
+def _reap_processes():
+    """Kill nodes a failing test left behind."""
+    yield
+    procs.reap()
+
 RUN = ['/joint_states', '/reference', '/controller/commands', '/controller/diagnostics',
        '/controller/loop_stats', '/plant_simulator/disturbance']
 

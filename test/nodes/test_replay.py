@@ -42,6 +42,13 @@ def _helpers():
 procs = _helpers()
 
 
+@pytest.fixture(autouse=True)
+def _reap_processes():
+    """Kill nodes a failing test left behind."""
+    yield
+    procs.reap()
+
+
 @pytest.fixture(scope='module')
 def source(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Write a 2 s, 1 kHz run whose controller switches at 1 s."""

@@ -42,15 +42,15 @@ def _helpers():
 procs = _helpers()
 feed, recorder, wait_until = procs.feed, procs.recorder, procs.wait_until
 
+RUN = ['/joint_states', '/reference', '/controller/commands', '/controller/diagnostics',
+       '/controller/loop_stats', '/plant_simulator/disturbance']
+
 
 @pytest.fixture(autouse=True)
 def _reap_processes():
     """Kill nodes a failing test left behind."""
     yield
     procs.reap()
-
-RUN = ['/joint_states', '/reference', '/controller/commands', '/controller/diagnostics',
-       '/controller/loop_stats', '/plant_simulator/disturbance']
 
 
 # Keys and order of rosbag2 Jazzy's metadata.yaml (rosbag2_storage/yaml.hpp, version 9).

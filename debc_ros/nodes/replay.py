@@ -100,15 +100,24 @@ class Player(Node):
         if options.clock > 0:
             chosen = [t for t in chosen if t != '/clock']
         self.topics = [t for t in chosen if bag.topics[t].message_count > 0]
+        self.publishers_by_topic: dict[str, Any] = {}
+        for name in list(self.topics):
+            info = bag.topics[name]
+            try:
+                kind = message_class(info.msgtype)
+            except BagError as exc:
+                if topics is not None:
+                    raise
+                # As ros2 bag play does: a type this environment lacks is skipped, not fatal.
+                self.get_logger().warning(f'{name} skipped: {exc}')
+                self.topics.remove(name)
+                continue
+            self.publishers_by_topic[name] = self.create_publisher(
+                kind, remap.get(name, name),
+                playback_qos(info.offered_qos_profiles, options.depth))
         if not self.topics:
             msg = f'{bag.path}: nothing to play'
             raise BagError(msg)
-        self.publishers_by_topic: dict[str, Any] = {}
-        for name in self.topics:
-            info = bag.topics[name]
-            self.publishers_by_topic[name] = self.create_publisher(
-                message_class(info.msgtype), remap.get(name, name),
-                playback_qos(info.offered_qos_profiles, options.depth))
         self.clock_publisher = (self.create_publisher(Clock, '/clock', 10)
                                 if options.clock > 0 else None)
         self.sent = dict.fromkeys(self.topics, 0)

@@ -160,27 +160,34 @@ class Player(Node):
                 if message.log_time < first:
                     continue
                 due = start_wall + (message.log_time - first) / _NS / rate
-                while clock_period and next_clock <= message.log_time:
-                    self._sleep_until(start_wall + (next_clock - first) / _NS / rate)
+                while clock_period and next_clock <= message.log_time and not stop:
+                    self._sleep_until(start_wall + (next_clock - first) / _NS / rate, stop)
                     self._publish_clock(next_clock)
                     next_clock += clock_period
-                self._sleep_until(due)
+                if not self._sleep_until(due, stop):
+                    break
                 publishers[message.topic].publish(message.data)
                 self.sent[message.topic] += 1
             if not self.options.loop:
                 break
 
     @staticmethod
-    def _sleep_until(when: float) -> None:
-        delay = when - time.monotonic()
-        if delay > _MIN_SLEEP:
-            time.sleep(delay)
+    def _sleep_until(when: float, stop: StopFlag) -> bool:
+        """Sleep in short slices so that a signal is noticed; False if stopped meanwhile."""
+        while not stop:
+            delay = when - time.monotonic()
+            if delay <= _MIN_SLEEP:
+                return True
+            time.sleep(min(delay, 0.1))
+        return False
 
     def wait_acked(self, timeout: float = 5.0) -> bool:
-        """Wait until every subscription acknowledged what was sent (reliable topics)."""
+        """Wait (at most ``timeout`` s in all) until subscriptions acknowledged what was sent."""
+        deadline = time.monotonic() + timeout
         ok = True
         for pub in self.publishers_by_topic.values():
-            ok = pub.wait_for_all_acked(Duration(seconds=timeout)) and ok
+            left = max(0.0, deadline - time.monotonic())
+            ok = pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and ok
         return ok
 
 
@@ -251,7 +258,7 @@ def main(args: list[str] | None = None) -> int:
         node.play(stop)
         total = sum(node.sent.values())
         node.get_logger().info(f'sent {total} messages in {time.monotonic() - started:.3f} s')
-        if not node.wait_acked():
+        if not node.wait_acked(1.0 if stop else 5.0):
             node.get_logger().warning('not every message was acknowledged')
         node.get_logger().info(f'played {total} messages')
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -294,9 +294,10 @@ class Recorder(Node):
                 self._refresh_publishers(topic)
         if not self._ready_logged and time.monotonic() > self._wait_deadline:
             self._ready_logged = True
+            # Worded so that it never contains the success line's "expected publishers matched".
             self.get_logger().warning(
-                f'only {self.matched_publishers()} of {self._wait_for} expected publishers '
-                'matched; recording anyway')
+                f'timed out: matched {self.matched_publishers()} of {self._wait_for} '
+                'publishers expected; recording anyway')
 
     def _on_discover(self) -> None:
         """Subscribe to requested topics of types outside the contract once they appear."""

@@ -1,0 +1,338 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+``/controller``: the registered tracking laws of the core behind one runtime switch.
+
+Every sample pairs a state x_k (``/joint_states``) with the reference for the same instant
+(``/reference``, matched by stamp) and publishes u_k = law.update(t_k, x_k, ref(t_k)).
+
+* ``lockstep``: a sample is computed when a new state has arrived and the reference with its
+  stamp is there, whichever comes last: exactly ``simulate(delay_steps=0)``, whatever the load.
+  A state whose stamp is not newer than the last one used (the plant re-sending x_0) is ignored,
+  so there is one command per plant step.
+* ``realtime``: a wall-clock timer at ``rate`` ticks ``phase`` of a period after the plant's
+  grid instants and uses the newest state (and the reference for its stamp, or else the newest
+  one before it). The plant applies the command from its next tick on: one sample of delay,
+  ``simulate(delay_steps=1)``.
+
+No command is published before both a state and a reference have arrived. ``controller_type``
+switches the law at the next sample: the new law is built from its current gain parameters and
+started with ``reset(t, x, ref, u_prev=last command)``, which makes the switch bumpless for laws
+whose internal state can absorb it (debc). Gains of the active law change at the next sample with
+``set_gains``; a change is refused, with the reason, if the law cannot be built with it. At the
+first sample, at every switch and after every gain change the core's sampled-data check runs for
+the configured rate and delay (0 in lockstep, 1 in realtime) and warns if the loop is unstable.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+import math
+import time
+
+from debc_ros.core.controllers import Controller, DEFAULT_PRESET, make_controller, REGISTRY
+from debc_ros.core.params import ParamSpec
+from debc_ros.core.reference import ReferenceSample
+from debc_ros.nodes.conversions import (command_msg, fill_stamped, REFERENCE_DEPTH,
+                                        reference_from_msg, sample_time, seconds_to_ns,
+                                        stamped_array_msg, state_from_joint_state)
+from debc_ros.nodes.runtime import aligned_start_ns, run
+from debc_ros.nodes.schema import COMMON_PARAMETERS, describe, NodeParameters, usage
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+try:
+    from debc_ros.core.sampled import check_loop
+except ImportError:
+    check_loop = None
+
+__all__ = ['CONTROLLER_PARAMETERS', 'ControllerNode', 'LOOP_STATS_LABELS', 'RUNTIME_READ_ONLY',
+           'gain_defaults', 'main']
+
+CONTROLLER_PARAMETERS = (
+    ParamSpec('controller_type', 'debc', 'active tracking law; switchable at runtime',
+              choices=tuple(REGISTRY)),
+    ParamSpec('rate', 1000.0, 'sample rate (Hz) of the control law', 1.0, 10000.0,
+              read_only=True),
+    ParamSpec('phase', 0.5, "realtime: timer phase after the plant's grid instants, as a "
+              'fraction of the period', 0.0, 0.95, read_only=True),
+)
+
+# Gains that only make sense fixed at start: explicit design matrices that the law's other gains
+# do not re-derive.
+RUNTIME_READ_ONLY = {'debc': ('p', 'k_o')}
+
+LOOP_STATS_LABELS = ('period', 'exec_time', 'latency', 'overruns', 'stale_states', 'skipped',
+                     'ref_offset')
+# A period longer than this many nominal periods counts as an overrun.
+OVERRUN_FACTOR = 1.5
+# At most this many future references are buffered for matching by stamp.
+REFERENCE_BUFFER = 100_000
+# Lockstep: warn when a state has waited this long (s, wall clock) for its reference.
+STARVED_AFTER = 1.0
+
+
+def preset_spec(name: str) -> ParamSpec:
+    """``<name>.preset``: the preset the gain parameters start from."""
+    cls = REGISTRY[name]
+    return ParamSpec('preset', DEFAULT_PRESET[name],
+                     f'preset of {name} whose values the gains not set explicitly take',
+                     read_only=True, choices=tuple(cls.PRESETS))
+
+
+def gain_defaults(name: str, preset: str) -> dict:
+    """Gain values of a preset: the spec defaults overlaid with the preset's entries."""
+    cls = REGISTRY[name]
+    return {**{s.name: s.default for s in cls.PARAMETERS}, **cls.PRESETS[preset]}
+
+
+def _help() -> str:
+    sections = [('parameters', describe(COMMON_PARAMETERS + CONTROLLER_PARAMETERS))]
+    for name, cls in REGISTRY.items():
+        preset = DEFAULT_PRESET[name]
+        sections.append((f'{name} (diagnostics: {", ".join(cls.diagnostic_labels)})',
+                         describe((preset_spec(name),), f'{name}.')
+                         + describe(cls.PARAMETERS, f'{name}.', gain_defaults(name, preset),
+                                    RUNTIME_READ_ONLY.get(name, ()))))
+    return usage('controller', 'Tracking controller: subscribes /joint_states and /reference, '
+                 'publishes /controller/commands, /controller/diagnostics and '
+                 '/controller/loop_stats.', sections)
+
+
+HELP = _help()
+
+
+class ControllerNode(Node):
+    """Pairs states with references, runs the active law and reports its timing."""
+
+    def __init__(self) -> None:
+        super().__init__('controller')
+        self.params = NodeParameters(self)
+        p = self.params.declare(COMMON_PARAMETERS + CONTROLLER_PARAMETERS)
+        for name, cls in REGISTRY.items():
+            preset = self.params.declare((preset_spec(name),), f'{name}.')['preset']
+            self.params.declare(cls.PARAMETERS, f'{name}.', gain_defaults(name, preset),
+                                RUNTIME_READ_ONLY.get(name, ()))
+        self.lockstep = p['mode'] == 'lockstep'
+        self.delay_steps = 0 if self.lockstep else 1
+        self.period_ns = round(1e9 / p['rate'])
+        self.period = 1.0 / p['rate']
+        for name in REGISTRY:
+            self._build(name)
+        self.params.add_check(self._check)
+        self.params.add_listener(self._on_change)
+        self.params.install()
+
+        self.law: Controller | None = None
+        self._switch = True
+        self._check_due = True
+        self._last_u = None
+        self._last_stamp = -1
+        self._state = None
+        self._references = deque(maxlen=REFERENCE_BUFFER)  # increasing stamps
+        self._older = None  # newest reference dropped from the buffer as too old
+        self._tolerance_ns = self.period_ns // 4
+        self._counts = {'overruns': 0, 'stale_states': 0, 'skipped': 0, 'nonfinite': 0}
+        self._last_tick = None
+
+        self._cmd = Float64MultiArray()
+        self._cmd_pub = self.create_publisher(Float64MultiArray, '~/commands', 10)
+        self._diag_pub = self.create_publisher(Float64MultiArray, '~/diagnostics', 10)
+        self._stats_msg = stamped_array_msg(LOOP_STATS_LABELS)
+        self._stats_pub = self.create_publisher(Float64MultiArray, '~/loop_stats', 10)
+        self._diag_msg = None
+        self.create_subscription(JointState, '/joint_states', self._on_state, 10)
+        self.create_subscription(Float64MultiArray, '/reference', self._on_reference,
+                                 REFERENCE_DEPTH)
+        if self.lockstep:
+            self.create_timer(STARVED_AFTER, self._check_starved)
+        else:
+            aligned_start_ns(self.period_ns, round(p['phase'] * self.period_ns))
+            self.create_timer(self.period, self._on_tick)
+        self.get_logger().info(f'{p["mode"]} at {p["rate"]:g} Hz, {p["controller_type"]}, '
+                               f'delay {self.delay_steps} sample(s)')
+
+    # Parameters.
+
+    def _build(self, name: str, changes: dict | None = None) -> Controller:
+        gains = self.params.namespace_values(f'{name}.', changes)
+        preset = gains.pop('preset')
+        return make_controller(name, self.period, preset, **gains)
+
+    def _check(self, changes: dict) -> None:
+        for name in REGISTRY:
+            if any(key.startswith(f'{name}.') for key in changes):
+                self._build(name, changes)
+
+    def _on_change(self, changes: dict) -> None:
+        active = self.params['controller_type']
+        if 'controller_type' in changes and (self.law is None or self.law.name != active):
+            self._switch = True
+            self.get_logger().info(f'switching to {active} at the next sample')
+        elif self.law is not None:
+            prefix = f'{self.law.name}.'
+            gains = {k[len(prefix):]: v for k, v in changes.items() if k.startswith(prefix)}
+            if gains:
+                self.law.set_gains(**gains)
+                self._check_due = True
+                self.get_logger().info(f'{self.law.name} gains changed: {gains}')
+
+    # Inputs.
+
+    def _on_state(self, msg: JointState) -> None:
+        try:
+            stamp, x = state_from_joint_state(msg)
+        except ValueError as error:
+            self.get_logger().warning(f'state ignored: {error}', throttle_duration_sec=1.0)
+            return
+        self._state = (stamp, x, time.perf_counter())
+        if self.lockstep and stamp > self._last_stamp:
+            self._lockstep_sample()
+
+    def _on_reference(self, msg: Float64MultiArray) -> None:
+        try:
+            t, sample = reference_from_msg(msg)
+        except ValueError as error:
+            self.get_logger().warning(f'reference ignored: {error}', throttle_duration_sec=1.0)
+            return
+        stamp = seconds_to_ns(t)
+        if self._references and stamp <= self._references[-1][0]:
+            return
+        self._references.append((stamp, sample))
+        if self.lockstep:
+            self._lockstep_sample()
+
+    def _reference_for(self, stamp: int, exact: bool) -> tuple[int, ReferenceSample] | None:
+        """
+        Find the reference with the state's stamp; unless exact, else the newest one before it.
+
+        States only move forward, so references older than this one are dropped on the way.
+        """
+        refs, tolerance = self._references, self._tolerance_ns
+        while refs and refs[0][0] < stamp - tolerance:
+            self._older = refs.popleft()
+        if refs and refs[0][0] <= stamp + tolerance:
+            return refs[0]
+        if exact:
+            return None
+        if self._older is not None:
+            return self._older
+        return refs[0] if refs else None
+
+    # Samples.
+
+    def _lockstep_sample(self) -> None:
+        if self._state is None or self._state[0] <= self._last_stamp:
+            return
+        stamp, x, received = self._state
+        ref = self._reference_for(stamp, exact=True)
+        if ref is not None:
+            self._sample(stamp, x, ref, received)
+
+    def _check_starved(self) -> None:
+        """Lockstep: a state that waits long for its reference means mismatched sample grids."""
+        if self._state is None or self._state[0] <= self._last_stamp:
+            return
+        waited = time.perf_counter() - self._state[2]
+        if waited > STARVED_AFTER:
+            newest = self._references[-1][0] / 1e9 if self._references else None
+            self.get_logger().warning(
+                f'state at t={self._state[0] / 1e9:.6f} s has waited {waited:.1f} s for the '
+                f'reference with its stamp (newest reference: {newest}); the trajectory '
+                "generator's rate must equal the plant's", throttle_duration_sec=5.0)
+
+    def _on_tick(self) -> None:
+        if self._state is None or (not self._references and self._older is None):
+            self._counts['skipped'] += 1
+            return
+        stamp, x, received = self._state
+        if stamp <= self._last_stamp:
+            self._counts['stale_states'] += 1
+        self._sample(stamp, x, self._reference_for(stamp, exact=False), received)
+
+    def _sample(self, stamp: int, x, ref_item: tuple[int, ReferenceSample],
+                received: float) -> None:
+        start = time.perf_counter()
+        t = sample_time(stamp, self.period_ns, self.period)
+        ref = ref_item[1]
+        if self._switch:
+            self._start_law(t, x, ref)
+        u1, u2 = self.law.update(t, x, ref)
+        if not (math.isfinite(u1) and math.isfinite(u2)):
+            self._counts['nonfinite'] += 1
+            self.get_logger().error(f'{self.law.name} returned a non-finite input '
+                                    f'[{u1}, {u2}]: not published', throttle_duration_sec=1.0)
+            return
+        self._cmd_pub.publish(command_msg(u1, u2, self._cmd))
+        done = time.perf_counter()
+        if self.lockstep:
+            latency = done - received
+        else:
+            latency = (self.get_clock().now().nanoseconds - stamp) / 1e9
+        self._last_u = (u1, u2)
+        self._last_stamp = stamp
+
+        period = 0.0 if self._last_tick is None else start - self._last_tick
+        self._last_tick = start
+        if not self.lockstep and period > OVERRUN_FACTOR * self.period:
+            self._counts['overruns'] += 1
+        self._diag_pub.publish(fill_stamped(self._diag_msg, t, self.law.diagnostics))
+        c = self._counts
+        self._stats_pub.publish(fill_stamped(
+            self._stats_msg, t, (period, done - start, latency, float(c['overruns']),
+                                 float(c['stale_states']), float(c['skipped']),
+                                 (ref_item[0] - stamp) / 1e9)))
+        if self._check_due:
+            self._check_due = False
+            self._sampled_check(x, ref)
+
+    def _start_law(self, t: float, x, ref: ReferenceSample) -> None:
+        name = self.params['controller_type']
+        previous = self.law
+        self.law = self._build(name)
+        self.law.reset(t, x, ref, u_prev=self._last_u)
+        self._diag_msg = stamped_array_msg(self.law.diagnostic_labels)
+        self._switch = False
+        self._check_due = True
+        if previous is None:
+            self.get_logger().info(f'first sample at t={t:.6f} s: {name} started')
+        else:
+            self.get_logger().info(f'switched from {previous.name} to {name} at t={t:.6f} s, '
+                                   f'bumpless from u={self._last_u}')
+
+    def _sampled_check(self, x, ref: ReferenceSample) -> None:
+        if check_loop is None:
+            self.get_logger().warning('sampled-data check unavailable (debc_ros.core.sampled)',
+                                      once=True)
+            return
+        result = check_loop(self.law, x, ref, self.period, self.delay_steps)
+        if result.stable:
+            self.get_logger().info(f'sampled-data check: {self.law.name} stable at '
+                                   f'{1.0 / self.period:g} Hz, delay {self.delay_steps} '
+                                   f'(spectral radius {result.spectral_radius:.4f})')
+        else:
+            self.get_logger().warning(f'sampled-data check: {self.law.name} UNSTABLE at '
+                                      f'{1.0 / self.period:g} Hz, delay {self.delay_steps}: '
+                                      f'{result.message}')
+
+
+def main(args=None) -> int:
+    """Run /controller until SIGINT or SIGTERM."""
+    return run(ControllerNode, HELP, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

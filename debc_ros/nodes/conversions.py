@@ -1,0 +1,245 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Messages <-> core values, following docs/interfaces.md to the letter.
+
+Time travels two ways: as integer nanoseconds in ``builtin_interfaces/Time`` (header stamps,
+``/clock``) and as float seconds in ``data[0]`` of the stamped Float64MultiArray layout. Nodes key
+samples by integer nanoseconds so that a state and the reference for the same instant meet
+exactly; :func:`seconds_to_ns` rounds, which recovers the nanosecond grid for any plausible run.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+from builtin_interfaces.msg import Time
+from debc_ros.core.reference import ReferenceSample
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+
+__all__ = ['CommandLengthError', 'CommandValueError', 'JOINT_NAMES', 'REFERENCE_DEPTH',
+           'REFERENCE_DIMS', 'StampedArray', 'command_from_msg', 'command_msg', 'fill_stamped',
+           'joint_state_msg', 'ns_to_seconds', 'ns_to_time', 'reference_from_msg',
+           'reference_msg', 'sample_time', 'seconds_to_ns', 'stamped_array_msg',
+           'stamped_from_msg', 'state_from_joint_state', 'time_to_ns']
+
+JOINT_NAMES = ('phi', 'ell')
+
+# /reference: dim = [("derivative", 3, 6), ("joint", 2, 2)], payload data[1:7].
+REFERENCE_DIMS = (('derivative', 3, 6), ('joint', 2, 2))
+
+_NS = 1_000_000_000
+
+# History depth of /reference on both ends: the trajectory generator sends look-ahead windows in
+# bursts, and a reliable KEEP_LAST queue shorter than a burst would drop its oldest samples.
+REFERENCE_DEPTH = 1000
+
+
+class CommandLengthError(ValueError):
+    """A command did not carry exactly [u1, u2]."""
+
+
+class CommandValueError(ValueError):
+    """A command carried NaN or an infinity."""
+
+
+def time_to_ns(stamp: Time) -> int:
+    """Integer nanoseconds of a ``builtin_interfaces/Time``."""
+    return stamp.sec * _NS + stamp.nanosec
+
+
+def ns_to_time(ns: int) -> Time:
+    """``builtin_interfaces/Time`` of integer nanoseconds (ns >= 0)."""
+    sec, nanosec = divmod(int(ns), _NS)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def ns_to_seconds(ns: int) -> float:
+    """Float seconds; exact for every multiple of 1 ms below about 10^6 s."""
+    return ns / _NS
+
+
+def seconds_to_ns(t: float) -> int:
+    """Nearest integer nanoseconds of float seconds."""
+    return round(t * _NS)
+
+
+def sample_time(stamp_ns: int, period_ns: int, period: float) -> float:
+    """
+    Float seconds of a stamp, computed as k * period on the sample grid.
+
+    The offline simulator's sample k is at ``k * period``; computing the time the same way here
+    makes lockstep runs equal to it to the last bit. Off the grid, plain stamp seconds.
+    """
+    k, rest = divmod(stamp_ns, period_ns)
+    return k * period if rest == 0 else stamp_ns / _NS
+
+
+def joint_state_msg(stamp_ns: int, x: Sequence[float], u: Sequence[float],
+                    msg: JointState | None = None) -> JointState:
+    """
+    ``/joint_states`` for state x = [phi, phi_dot, ell, ell_dot] and applied input u (A).
+
+    Passing the previous msg reuses it (the names are set once), which matters at 1 kHz.
+    """
+    if msg is None:
+        msg = JointState()
+    if not msg.name:
+        msg.name = list(JOINT_NAMES)
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.position = [x[0], x[2]]
+    msg.velocity = [x[1], x[3]]
+    msg.effort = [u[0], u[1]]
+    return msg
+
+
+def state_from_joint_state(msg: JointState) -> tuple[int, tuple[float, float, float, float]]:
+    """
+    (stamp ns, x) from ``/joint_states``; joints are found by name, in any order.
+
+    Raises ValueError for missing joints or non-finite values, which a controller must never use.
+    """
+    names = list(msg.name)
+    if names == ['phi', 'ell']:
+        i, j = 0, 1
+    else:
+        try:
+            i, j = names.index('phi'), names.index('ell')
+        except ValueError:
+            msg_text = f'joint state names {names} lack phi or ell'
+            raise ValueError(msg_text) from None
+    if len(msg.position) <= max(i, j) or len(msg.velocity) <= max(i, j):
+        msg_text = (f'joint state has {len(msg.position)} positions and {len(msg.velocity)} '
+                    f'velocities for names {names}')
+        raise ValueError(msg_text)
+    x = (msg.position[i], msg.velocity[i], msg.position[j], msg.velocity[j])
+    if not all(math.isfinite(v) for v in x):
+        msg_text = f'joint state is not finite: {x}'
+        raise ValueError(msg_text)
+    return time_to_ns(msg.header.stamp), x
+
+
+def command_msg(u1: float, u2: float, msg: Float64MultiArray | None = None) -> Float64MultiArray:
+    """``/controller/commands``: data = [u1, u2] (A), empty layout."""
+    if msg is None:
+        msg = Float64MultiArray()
+    msg.data = [u1, u2]
+    return msg
+
+
+def command_from_msg(msg: Float64MultiArray) -> tuple[float, float]:
+    """(u1, u2) of a command; raises CommandLengthError or CommandValueError."""
+    data = msg.data
+    if len(data) != 2:
+        text = f'command must carry [u1, u2], got {len(data)} value(s)'
+        raise CommandLengthError(text)
+    u1, u2 = data[0], data[1]
+    if not (math.isfinite(u1) and math.isfinite(u2)):
+        text = f'command is not finite: [{u1}, {u2}]'
+        raise CommandValueError(text)
+    return u1, u2
+
+
+def _layout(dims: Sequence[tuple[str, int, int]]) -> MultiArrayLayout:
+    return MultiArrayLayout(
+        dim=[MultiArrayDimension(label=label, size=size, stride=stride)
+             for label, size, stride in dims],
+        data_offset=1)
+
+
+def stamped_array_msg(labels: Sequence[str]) -> Float64MultiArray:
+    """
+    Make an empty stamped, labelled array: one dimension whose label lists the element names.
+
+    Fill it with :func:`fill_stamped`; the layout is built once per topic.
+    """
+    n = len(labels)
+    msg = Float64MultiArray()
+    msg.layout = _layout([(','.join(labels), n, n)])
+    return msg
+
+
+def fill_stamped(msg: Float64MultiArray, stamp_s: float,
+                 values: Sequence[float]) -> Float64MultiArray:
+    """Set data = [stamp, *values] of a message from :func:`stamped_array_msg`."""
+    msg.data = [stamp_s, *values]
+    return msg
+
+
+class StampedArray(tuple):
+    """(stamp s, labels, values) of a stamped Float64MultiArray."""
+
+    __slots__ = ()
+
+    def __new__(cls, stamp: float, labels: tuple[str, ...], values: tuple[float, ...]):
+        return super().__new__(cls, (stamp, labels, values))
+
+    @property
+    def stamp(self) -> float:
+        return self[0]
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        return self[1]
+
+    @property
+    def values(self) -> tuple[float, ...]:
+        return self[2]
+
+    def as_dict(self) -> dict[str, float]:
+        """Values by label: readers must use the labels, never positions."""
+        return dict(zip(self.labels, self.values))
+
+
+def stamped_from_msg(msg: Float64MultiArray) -> StampedArray:
+    """Read a one-dimension stamped array (diagnostics, loop_stats, status, disturbance)."""
+    if msg.layout.data_offset != 1 or len(msg.layout.dim) != 1:
+        text = (f'not a stamped one-dimension array: data_offset={msg.layout.data_offset}, '
+                f'{len(msg.layout.dim)} dimension(s)')
+        raise ValueError(text)
+    dim = msg.layout.dim[0]
+    labels = tuple(dim.label.split(',')) if dim.label else ()
+    data = msg.data
+    if len(labels) != dim.size or len(data) != 1 + dim.size:
+        text = f'stamped array has {len(data) - 1} values for {len(labels)} label(s)'
+        raise ValueError(text)
+    return StampedArray(data[0], labels, tuple(data[1:]))
+
+
+def reference_msg(stamp_s: float, sample: ReferenceSample,
+                  msg: Float64MultiArray | None = None) -> Float64MultiArray:
+    """Build ``/reference``: data = [stamp, *q_d, *q_d_dot, *q_d_ddot] (joint order phi, ell)."""
+    if msg is None:
+        msg = Float64MultiArray()
+        msg.layout = _layout(REFERENCE_DIMS)
+    msg.data = [stamp_s, *sample.flat()]
+    return msg
+
+
+def reference_from_msg(msg: Float64MultiArray) -> tuple[float, ReferenceSample]:
+    """(stamp s, sample) of a ``/reference`` message; raises ValueError for another layout."""
+    dims = tuple((d.label, d.size, d.stride) for d in msg.layout.dim)
+    data = msg.data
+    if dims != REFERENCE_DIMS or msg.layout.data_offset != 1 or len(data) != 7:
+        text = (f'reference layout must be {REFERENCE_DIMS} with data_offset 1 and 7 values, '
+                f'got {dims}, data_offset {msg.layout.data_offset}, {len(data)} values')
+        raise ValueError(text)
+    values = tuple(data)
+    if not all(math.isfinite(v) for v in values):
+        text = f'reference is not finite: {values}'
+        raise ValueError(text)
+    return values[0], ReferenceSample.from_flat(values[1:])

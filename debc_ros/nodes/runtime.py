@@ -1,0 +1,147 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The ``main`` of every executable: Jazzy's idiom, ``--help``, the executor, clean exits.
+
+SIGINT and SIGTERM only set a flag that the spin loop checks between callbacks, so the callback
+in progress completes (rclpy's own handlers raise KeyboardInterrupt inside it, and the
+EventsExecutor then logs a fatal error); the node is then destroyed and the process exits with
+status 0. KeyboardInterrupt and ExternalShutdownException are still a normal exit. A node that
+cannot start (an invalid parameter) exits with status 2.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from typing import Callable, Sequence
+
+from debc_ros.core.params import ParameterError
+import rclpy
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
+
+__all__ = ['EXIT_BAD_PARAMETER', 'StopFlag', 'aligned_start_ns', 'make_executor', 'run', 'spin',
+           'wants_help']
+
+EXIT_BAD_PARAMETER = 2
+# Upper bound (s) of one EventsExecutor wait, so that shutdown is noticed.
+SPIN_TIMEOUT = 0.1
+
+
+def wants_help(argv: Sequence[str]) -> bool:
+    """Tell whether --help or -h comes before any --ros-args section."""
+    for arg in argv:
+        if arg == '--ros-args':
+            return False
+        if arg in ('--help', '-h'):
+            return True
+    return False
+
+
+def make_executor(kind: str) -> Executor:
+    """
+    'events' (rclpy.experimental.EventsExecutor) or 'single' (SingleThreadedExecutor).
+
+    Spin the result with :func:`spin`, not ``executor.spin()``: see there.
+    """
+    if kind == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    if kind == 'single':
+        return SingleThreadedExecutor()
+    msg = f'unknown executor {kind!r}; known: events, single'
+    raise ValueError(msg)
+
+
+class StopFlag:
+    """Set by SIGINT or SIGTERM; the spin loop ends at the next check."""
+
+    def __init__(self) -> None:
+        self.raised = False
+
+    def __call__(self, signum: int, frame) -> None:
+        self.raised = True
+
+    def install(self) -> None:
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, self)
+
+
+def spin(executor: Executor, stop: StopFlag) -> None:
+    """
+    Run callbacks until stop is raised or the context shuts down.
+
+    rclpy 7.1's EventsExecutor.spin() runs no callback at all, busy-loops and ignores shutdown.
+    Its ``spin_until_future_complete`` with a finite timeout works and stays in C++ between
+    callbacks (a few percent faster than looping ``spin_once``); the future never completes, so
+    each call returns after SPIN_TIMEOUT and the flag is checked.
+    """
+    if isinstance(executor, SingleThreadedExecutor):
+        while not stop.raised and rclpy.ok():
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+        return
+    never = Future()
+    while not stop.raised and rclpy.ok():
+        executor.spin_until_future_complete(never, timeout_sec=SPIN_TIMEOUT)
+
+
+def aligned_start_ns(period_ns: int, phase_ns: int = 0) -> int:
+    """
+    Sleep until the system clock is at ``phase_ns`` past a multiple of ``period_ns``.
+
+    rcl timers keep the phase of their creation time, so nodes that create their timers right
+    after this call tick on one shared grid of the system clock (the plant at phase 0, the
+    controller later in the period). Returns the grid instant reached, in ns.
+    """
+    now = time.time_ns()
+    target = (now - phase_ns) // period_ns * period_ns + period_ns + phase_ns
+    while True:
+        remaining = target - time.time_ns()
+        if remaining <= 0:
+            return target
+        if remaining > 200_000:
+            time.sleep((remaining - 100_000) / 1e9)
+
+
+def run(node_class: Callable[[], Node], help_text: str,
+        args: Sequence[str] | None = None) -> int:
+    """Build the node and spin it until shutdown; return the process exit status."""
+    argv = sys.argv[1:] if args is None else list(args)
+    if wants_help(argv):
+        print(help_text)
+        return 0
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopFlag()
+    stop.install()
+    node = None
+    try:
+        node = node_class()
+        executor = make_executor(node.get_parameter('executor').value)
+        executor.add_node(node)
+        spin(executor, stop)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ParameterError as error:
+        print(f'invalid parameter: {error}', file=sys.stderr)
+        return EXIT_BAD_PARAMETER
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -1,0 +1,272 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+ROS parameters declared from the core's ParamSpecs, so a range or description is written once.
+
+:class:`NodeParameters` declares each spec with a ParameterDescriptor (description, range,
+read-only), then guards later changes:
+
+* a pre-set callback turns an integer into a double for a float spec, so that
+  ``ros2 param set /controller debc.gamma 100`` works like ``100.0``;
+* an on-set callback validates with ``ParamSpec.validate`` plus any whole-request checks the node
+  registers, and refuses with ``SetParametersResult(successful=False, reason=...)``: nothing
+  changes;
+* a post-set callback hands the validated values to the node's listeners.
+
+List specs are declared with dynamic typing: ROS infers no type from ``[]`` and YAML writes
+``[3, 0, 1, 0]`` as integers; ``ParamSpec.validate`` turns either into a list of floats.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import Any, Callable, Iterable, Mapping
+
+from debc_ros.core.params import ParameterError, ParamSpec
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+__all__ = ['COMMON_PARAMETERS', 'Declared', 'NodeParameters', 'ParameterError', 'descriptor',
+           'describe', 'usage']
+
+_INT64_MAX = 2 ** 63 - 1
+
+MODE = ParamSpec('mode', 'realtime',
+                 'realtime: wall-clock timers; lockstep: the plant steps once per command and '
+                 'publishes /clock', read_only=True, choices=('realtime', 'lockstep'))
+EXECUTOR = ParamSpec('executor', 'events',
+                     'events: rclpy.experimental.EventsExecutor; single: SingleThreadedExecutor',
+                     read_only=True, choices=('events', 'single'))
+
+# Every node has these.
+COMMON_PARAMETERS = (MODE, EXECUTOR)
+
+
+@dataclass(frozen=True)
+class Declared:
+    """One declared ROS parameter: its full name, its spec and whether it may change later."""
+
+    name: str
+    spec: ParamSpec
+    read_only: bool
+
+
+def _kind(spec: ParamSpec) -> type:
+    return type(spec.default)
+
+
+def descriptor(spec: ParamSpec, read_only: bool | None = None) -> ParameterDescriptor:
+    """Describe a spec for ROS: description, choices, range and read-only flag."""
+    text = spec.description
+    if spec.choices:
+        text += '; one of: ' + ', '.join(spec.choices)
+    d = ParameterDescriptor(description=text,
+                            read_only=spec.read_only if read_only is None else read_only)
+    kind = _kind(spec)
+    if kind is list:
+        d.dynamic_typing = True
+        if spec.minimum is not None or spec.maximum is not None:
+            d.additional_constraints = f'each element in [{spec.minimum}, {spec.maximum}]'
+    elif kind is float and (spec.minimum is not None or spec.maximum is not None):
+        d.floating_point_range = [FloatingPointRange(
+            from_value=-math.inf if spec.minimum is None else float(spec.minimum),
+            to_value=math.inf if spec.maximum is None else float(spec.maximum))]
+    elif kind is int and (spec.minimum is not None or spec.maximum is not None):
+        d.integer_range = [IntegerRange(
+            from_value=-_INT64_MAX if spec.minimum is None else int(spec.minimum),
+            to_value=_INT64_MAX if spec.maximum is None else int(spec.maximum), step=1)]
+    return d
+
+
+def _plain(value: Any) -> Any:
+    """Python value of a parameter: arrays become lists so that ParamSpec.validate takes them."""
+    if isinstance(value, (str, bytes, bool, int, float)) or value is None:
+        return value
+    try:
+        return list(value)
+    except TypeError:
+        return value
+
+
+def _validate(spec: ParamSpec, value: Any) -> Any:
+    try:
+        return spec.validate(_plain(value))
+    except ParameterError:
+        raise
+    except (TypeError, ValueError) as error:
+        msg = f'{spec.name}: {error}'
+        raise ParameterError(msg) from None
+
+
+def describe(specs: Iterable[ParamSpec], namespace: str = '',
+             defaults: Mapping[str, Any] | None = None,
+             read_only: Iterable[str] = ()) -> list[str]:
+    """One help line per spec: full name, type, default, range, read-only, description."""
+    forced = set(read_only)
+    lines = []
+    for spec in specs:
+        name = namespace + spec.name
+        default = (defaults or {}).get(spec.name, spec.default)
+        bounds = ''
+        if spec.minimum is not None or spec.maximum is not None:
+            bounds = f' [{spec.minimum}, {spec.maximum}]'
+        flag = ' read-only' if spec.read_only or spec.name in forced else ''
+        choices = f' {{{"|".join(spec.choices)}}}' if spec.choices else ''
+        lines.append(f'  {name} ({_kind(spec).__name__}{choices}, default {default!r}{bounds}'
+                     f'{flag}): {spec.description}')
+    return lines
+
+
+def usage(executable: str, summary: str, sections: Iterable[tuple[str, list[str]]]) -> str:
+    """--help text: how to run the executable and every parameter it declares."""
+    out = [f'usage: {executable} [--ros-args -p NAME:=VALUE ... | --params-file FILE]', '',
+           summary, '']
+    for title, lines in sections:
+        out.append(title + ':')
+        out.extend(lines)
+        out.append('')
+    return '\n'.join(out)
+
+
+Check = Callable[[dict[str, Any]], None]
+Listener = Callable[[dict[str, Any]], None]
+
+
+class NodeParameters:
+    """Declared parameters of one node, their validated values and the guards on changes."""
+
+    def __init__(self, node: Node) -> None:
+        self._node = node
+        self._entries: dict[str, Declared] = {}
+        self._values: dict[str, Any] = {}
+        self._checks: list[Check] = []
+        self._listeners: list[Listener] = []
+        self._installed = False
+
+    def declare(self, specs: Iterable[ParamSpec], namespace: str = '',
+                defaults: Mapping[str, Any] | None = None,
+                read_only: Iterable[str] = ()) -> dict[str, Any]:
+        """
+        Declare specs as ``namespace + spec.name``; return their validated values by spec name.
+
+        defaults overrides spec defaults (a preset's values); read_only names specs that must
+        not change at runtime although the spec allows it. Overrides from the command line or a
+        parameter file win over both, and an invalid one raises ParameterError.
+        """
+        forced = set(read_only)
+        values = {}
+        for spec in specs:
+            name = namespace + spec.name
+            frozen = spec.read_only or spec.name in forced
+            default = (defaults or {}).get(spec.name, spec.default)
+            value = self._node.declare_parameter(name, default,
+                                                 descriptor(spec, frozen)).value
+            checked = _validate(spec, value)
+            self._entries[name] = Declared(name, spec, frozen)
+            self._values[name] = checked
+            values[spec.name] = checked
+        return values
+
+    def add_check(self, check: Check) -> None:
+        """
+        Run check(changes) on every request; it raises ParameterError/ValueError to refuse.
+
+        changes maps full names to validated new values; :meth:`merged` gives the values the node
+        would have if the request were accepted.
+        """
+        self._checks.append(check)
+
+    def add_listener(self, listener: Listener) -> None:
+        """Call listener(changes) after a request was accepted and applied."""
+        self._listeners.append(listener)
+
+    def install(self) -> None:
+        """Register the callbacks; call once, after the last declare."""
+        if self._installed:
+            return
+        self._installed = True
+        self._node.add_pre_set_parameters_callback(self._coerce)
+        self._node.add_on_set_parameters_callback(self._check)
+        self._node.add_post_set_parameters_callback(self._apply)
+
+    def __getitem__(self, name: str) -> Any:
+        return self._values[name]
+
+    @property
+    def entries(self) -> Mapping[str, Declared]:
+        return self._entries
+
+    def merged(self, changes: Mapping[str, Any]) -> dict[str, Any]:
+        """All current values overlaid with changes."""
+        return {**self._values, **changes}
+
+    def namespace_values(self, namespace: str,
+                         changes: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """Values under ``namespace`` (for example 'debc.') keyed by spec name."""
+        source = self.merged(changes or {})
+        n = len(namespace)
+        return {name[n:]: value for name, value in source.items() if name.startswith(namespace)}
+
+    def _coerce(self, parameters: list[Parameter]) -> list[Parameter]:
+        out = []
+        for p in parameters:
+            entry = self._entries.get(p.name)
+            if entry is not None and _kind(entry.spec) is float \
+                    and p.type_ == Parameter.Type.INTEGER:
+                p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+            elif entry is not None and _kind(entry.spec) is list and p.type_ in (
+                    Parameter.Type.INTEGER_ARRAY, Parameter.Type.BYTE_ARRAY) and \
+                    all(isinstance(v, int) for v in p.value):
+                p = Parameter(p.name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in p.value])
+            out.append(p)
+        return out
+
+    def _validated(self, parameters: list[Parameter]) -> dict[str, Any]:
+        changes = {}
+        for p in parameters:
+            entry = self._entries.get(p.name)
+            if entry is None:
+                continue
+            if p.type_ == Parameter.Type.NOT_SET:
+                msg = f'{p.name} cannot be undeclared'
+                raise ParameterError(msg)
+            if entry.read_only:
+                msg = f'{p.name} is read-only: it can only be set at start'
+                raise ParameterError(msg)
+            changes[p.name] = _validate(entry.spec, p.value)
+        for check in self._checks:
+            check(changes)
+        return changes
+
+    def _check(self, parameters: list[Parameter]) -> SetParametersResult:
+        try:
+            self._validated(parameters)
+        except (ParameterError, ValueError) as error:
+            self._node.get_logger().warning(f'parameter change refused: {error}')
+            return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    def _apply(self, parameters: list[Parameter]) -> None:
+        changes = {}
+        for p in parameters:
+            entry = self._entries.get(p.name)
+            if entry is not None:
+                changes[p.name] = _validate(entry.spec, p.value)
+        self._values.update(changes)
+        for listener in self._listeners:
+            listener(changes)

@@ -45,7 +45,7 @@ import time
 from debc_ros.core.controllers import Controller, DEFAULT_PRESET, make_controller, REGISTRY
 from debc_ros.core.params import ParamSpec
 from debc_ros.core.reference import ReferenceSample
-from debc_ros.nodes.conversions import (command_msg, fill_stamped, REFERENCE_DEPTH,
+from debc_ros.nodes.conversions import (command_msg, DEPTH, fill_stamped,
                                         reference_from_msg, sample_time, seconds_to_ns,
                                         stamped_array_msg, state_from_joint_state)
 from debc_ros.nodes.runtime import aligned_start_ns, run
@@ -60,7 +60,7 @@ except ImportError:
     check_loop = None
 
 __all__ = ['CONTROLLER_PARAMETERS', 'ControllerNode', 'LOOP_STATS_LABELS', 'RUNTIME_READ_ONLY',
-           'gain_defaults', 'main']
+           'declared_parameters', 'gain_defaults', 'main']
 
 CONTROLLER_PARAMETERS = (
     ParamSpec('controller_type', 'debc', 'active tracking law; switchable at runtime',
@@ -97,6 +97,15 @@ def gain_defaults(name: str, preset: str) -> dict:
     """Gain values of a preset: the spec defaults overlaid with the preset's entries."""
     cls = REGISTRY[name]
     return {**{s.name: s.default for s in cls.PARAMETERS}, **cls.PRESETS[preset]}
+
+
+def declared_parameters() -> dict[str, ParamSpec]:
+    """Every parameter /controller declares, by full name (gains under the law's name)."""
+    table = {s.name: s for s in COMMON_PARAMETERS + CONTROLLER_PARAMETERS}
+    for name, cls in REGISTRY.items():
+        table[f'{name}.preset'] = preset_spec(name)
+        table.update({f'{name}.{s.name}': s for s in cls.PARAMETERS})
+    return table
 
 
 def _help() -> str:
@@ -149,14 +158,13 @@ class ControllerNode(Node):
         self._last_tick = None
 
         self._cmd = Float64MultiArray()
-        self._cmd_pub = self.create_publisher(Float64MultiArray, '~/commands', 10)
-        self._diag_pub = self.create_publisher(Float64MultiArray, '~/diagnostics', 10)
+        self._cmd_pub = self.create_publisher(Float64MultiArray, '~/commands', DEPTH)
+        self._diag_pub = self.create_publisher(Float64MultiArray, '~/diagnostics', DEPTH)
         self._stats_msg = stamped_array_msg(LOOP_STATS_LABELS)
-        self._stats_pub = self.create_publisher(Float64MultiArray, '~/loop_stats', 10)
+        self._stats_pub = self.create_publisher(Float64MultiArray, '~/loop_stats', DEPTH)
         self._diag_msg = None
-        self.create_subscription(JointState, '/joint_states', self._on_state, 10)
-        self.create_subscription(Float64MultiArray, '/reference', self._on_reference,
-                                 REFERENCE_DEPTH)
+        self.create_subscription(JointState, '/joint_states', self._on_state, DEPTH)
+        self.create_subscription(Float64MultiArray, '/reference', self._on_reference, DEPTH)
         if self.lockstep:
             self.create_timer(STARVED_AFTER, self._check_starved)
         else:

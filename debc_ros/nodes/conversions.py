@@ -31,7 +31,7 @@ from debc_ros.core.reference import ReferenceSample
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
-__all__ = ['CommandLengthError', 'CommandValueError', 'JOINT_NAMES', 'REFERENCE_DEPTH',
+__all__ = ['CommandLengthError', 'CommandValueError', 'DEPTH', 'JOINT_NAMES',
            'REFERENCE_DIMS', 'StampedArray', 'command_from_msg', 'command_msg', 'fill_stamped',
            'joint_state_msg', 'ns_to_seconds', 'ns_to_time', 'reference_from_msg',
            'reference_msg', 'sample_time', 'seconds_to_ns', 'stamped_array_msg',
@@ -44,9 +44,10 @@ REFERENCE_DIMS = (('derivative', 3, 6), ('joint', 2, 2))
 
 _NS = 1_000_000_000
 
-# History depth of /reference on both ends: the trajectory generator sends look-ahead windows in
-# bursts, and a reliable KEEP_LAST queue shorter than a burst would drop its oldest samples.
-REFERENCE_DEPTH = 1000
+# Keep-last depth of every run topic, on both ends (reliable, volatile). A reliable writer drops
+# samples a reader has not acknowledged once its history is full, and the trajectory generator
+# sends look-ahead windows in bursts; 1000 samples is one second at 1 kHz.
+DEPTH = 1000
 
 
 class CommandLengthError(ValueError):

@@ -52,7 +52,7 @@ from debc_ros.core.model import (ArmParameters, ArmPlant, lumped_disturbance, Pl
                                  TRUE_PARAMETERS)
 from debc_ros.core.params import ParameterError, ParamSpec
 from debc_ros.nodes.conversions import (command_from_msg, CommandLengthError,
-                                        CommandValueError, fill_stamped, joint_state_msg,
+                                        CommandValueError, DEPTH, fill_stamped, joint_state_msg,
                                         ns_to_time, stamped_array_msg)
 from debc_ros.nodes.runtime import aligned_start_ns, run
 from debc_ros.nodes.schema import COMMON_PARAMETERS, describe, NodeParameters, usage
@@ -61,7 +61,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-__all__ = ['PLANT_PARAMETERS', 'PlantSimulator', 'SAFE_INPUT', 'STATUS_LABELS', 'main']
+__all__ = ['PLANT_PARAMETERS', 'PlantSimulator', 'SAFE_INPUT', 'STATUS_LABELS',
+           'declared_parameters', 'main']
 
 # Zero current: the actuators exert no torque or force; the arm is left to gravity and springs.
 SAFE_INPUT = (0.0, 0.0)
@@ -128,6 +129,16 @@ AXIS_DISTURBANCE_PARAMETERS = (
     ParamSpec('step_time', 0.0, 'step time (s of plant time)', 0.0, None, read_only=True),
 )
 
+
+def declared_parameters() -> dict[str, ParamSpec]:
+    """Every parameter /plant_simulator declares, by full name, for docs and config checks."""
+    table = {s.name: s for s in COMMON_PARAMETERS + PLANT_PARAMETERS}
+    table.update({'arm.' + s.name: s for s in ARM_PARAMETERS})
+    for axis in ('phi', 'ell'):
+        table.update({f'disturbance.{axis}.{s.name}': s for s in AXIS_DISTURBANCE_PARAMETERS})
+    return table
+
+
 HELP = usage(
     'plant_simulator',
     'Simulated telescopic arm: publishes /joint_states, /plant_simulator/disturbance, '
@@ -179,15 +190,16 @@ class PlantSimulator(Node):
         self._clock_every = p['clock_every']
 
         self._js = JointState()
-        self._js_pub = self.create_publisher(JointState, '/joint_states', 10)
+        self._js_pub = self.create_publisher(JointState, '/joint_states', DEPTH)
         self._dist_msg = stamped_array_msg(DISTURBANCE_LABELS)
-        self._dist_pub = (self.create_publisher(Float64MultiArray, '~/disturbance', 10)
+        self._dist_pub = (self.create_publisher(Float64MultiArray, '~/disturbance', DEPTH)
                           if p['publish_disturbance'] else None)
         self._status_msg = stamped_array_msg(STATUS_LABELS)
         self._status_pub = self.create_publisher(Float64MultiArray, '~/status', 10)
         self._clock_pub = self.create_publisher(Clock, '/clock', 10) if self.lockstep else None
         self._clock_msg = Clock()
-        self.create_subscription(Float64MultiArray, '/controller/commands', self._on_command, 10)
+        self.create_subscription(Float64MultiArray, '/controller/commands', self._on_command,
+                                 DEPTH)
         self.create_timer(1.0 / p['status_rate'], self._publish_status)
 
         if self.lockstep:

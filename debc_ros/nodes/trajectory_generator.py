@@ -38,14 +38,15 @@ from __future__ import annotations
 
 from debc_ros.core.params import ParameterError, ParamSpec
 from debc_ros.core.reference import JointSinusoid, SinusoidReference
-from debc_ros.nodes.conversions import REFERENCE_DEPTH, reference_msg, sample_time, time_to_ns
+from debc_ros.nodes.conversions import DEPTH, reference_msg, sample_time, time_to_ns
 from debc_ros.nodes.runtime import aligned_start_ns, run
 from debc_ros.nodes.schema import COMMON_PARAMETERS, describe, NodeParameters, usage
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
-__all__ = ['GENERATOR_PARAMETERS', 'JOINT_PARAMETERS', 'TrajectoryGenerator', 'main']
+__all__ = ['GENERATOR_PARAMETERS', 'JOINT_PARAMETERS', 'TrajectoryGenerator',
+           'declared_parameters', 'main']
 
 GENERATOR_PARAMETERS = (
     ParamSpec('rate', 1000.0, 'sample rate (Hz) of the reference grid; set it to the plant rate',
@@ -68,6 +69,15 @@ def _joint_specs(joint: JointSinusoid, unit: str) -> tuple[ParamSpec, ...]:
 
 # The paper's phi_d = pi/2 sin(2 pi t) + pi and ell_d = 0.2 sin(2 pi t) + 1.
 JOINT_PARAMETERS = {'phi': _joint_specs(_PAPER.phi, 'rad'), 'ell': _joint_specs(_PAPER.ell, 'm')}
+
+
+def declared_parameters() -> dict[str, ParamSpec]:
+    """Every parameter /trajectory_generator declares, by full name."""
+    table = {s.name: s for s in COMMON_PARAMETERS + GENERATOR_PARAMETERS}
+    for joint, specs in JOINT_PARAMETERS.items():
+        table.update({f'{joint}.{s.name}': s for s in specs})
+    return table
+
 
 HELP = usage(
     'trajectory_generator',
@@ -106,11 +116,11 @@ class TrajectoryGenerator(Node):
         self.period = 1.0 / p['rate']
         self.lookahead_ns = round(p['lookahead'] * 1e9)
         self._msg = None
-        self._pub = self.create_publisher(Float64MultiArray, '/reference', REFERENCE_DEPTH)
+        self._pub = self.create_publisher(Float64MultiArray, '/reference', DEPTH)
         self._last_tick = None
         self._sent_until = -1
         if p['mode'] == 'lockstep':
-            self.create_subscription(Clock, '/clock', self._on_clock, 10)
+            self.create_subscription(Clock, '/clock', self._on_clock, DEPTH)
         else:
             self._origin_ns = None
             aligned_start_ns(self.period_ns)

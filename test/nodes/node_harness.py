@@ -1,0 +1,211 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Harness of the node tests: real node processes, and a probe node in the test process.
+
+Test modules import the fixtures they use (``from node_harness import nodes, probe``).
+
+Node processes run ``python -m debc_ros.nodes.<module>`` in their own session, inherit the
+session's ROS_DOMAIN_ID (test/conftest.py) and are signalled as a group. Every wait is for a
+condition (a matched endpoint, a message, an exit) with a bounded timeout, never a plain sleep.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import threading
+import time
+from typing import Any, Callable
+
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from rclpy.task import Future
+
+ROOT = Path(__file__).resolve().parents[2]
+
+# Bounds of the waits; generous for a loaded 2-core CI machine.
+DISCOVERY_TIMEOUT = 20.0
+EXIT_TIMEOUT = 10.0
+
+
+def wait_until(predicate: Callable[[], Any], timeout: float, what: str,
+               poll: float = 0.005) -> Any:
+    """Poll predicate until it returns a truthy value; fail the test after timeout s."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            pytest.fail(f'timed out after {timeout:g} s waiting for {what}')
+        time.sleep(poll)
+
+
+def ros_value(value: Any) -> str:
+    """Render a Python value for ``-p name:=value``."""
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, (list, tuple)):
+        return '[' + ', '.join(ros_value(v) for v in value) + ']'
+    return str(value)
+
+
+class NodeProcess:
+    """One node executable in its own process group, with its output in a log file."""
+
+    def __init__(self, module: str, params: dict[str, Any], log_dir: Path,
+                 args: tuple[str, ...] = ()) -> None:
+        self.module = module
+        self.log_path = log_dir / f'{module}-{time.monotonic_ns()}.log'
+        command = [sys.executable, '-m', f'debc_ros.nodes.{module}', *args, '--ros-args',
+                   '--log-level', 'info']
+        for name, value in params.items():
+            command += ['-p', f'{name}:={ros_value(value)}']
+        env = dict(os.environ)
+        env['PYTHONPATH'] = os.pathsep.join(filter(None, [str(ROOT), env.get('PYTHONPATH')]))
+        env['PYTHONUNBUFFERED'] = '1'
+        self._log = open(self.log_path, 'w')
+        self.popen = subprocess.Popen(command, cwd=ROOT, env=env, stdout=self._log,
+                                      stderr=subprocess.STDOUT, start_new_session=True)
+
+    def send(self, signum: int) -> None:
+        if self.popen.poll() is None:
+            os.killpg(self.popen.pid, signum)
+
+    def wait(self, timeout: float = EXIT_TIMEOUT) -> int:
+        try:
+            return self.popen.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.send(signal.SIGKILL)
+            self.popen.wait()
+            pytest.fail(f'{self.module} did not exit within {timeout:g} s; log:\n{self.log()}')
+
+    def stop(self, signum: int = signal.SIGINT) -> int:
+        self.send(signum)
+        return self.wait()
+
+    def log(self) -> str:
+        self._log.flush()
+        return self.log_path.read_text(errors='replace')
+
+    def close(self) -> None:
+        if self.popen.poll() is None:
+            self.send(signal.SIGKILL)
+            self.popen.wait()
+        self._log.close()
+
+
+@pytest.fixture
+def nodes(tmp_path):
+    """
+    Give a factory that starts a node process: ``start(module, *args, **params)``.
+
+    All are killed at teardown, and their logs printed, which pytest shows for failed tests.
+    """
+    started: list[NodeProcess] = []
+
+    def start(module: str, *args: str, **params: Any) -> NodeProcess:
+        process = NodeProcess(module, params, tmp_path, args)
+        started.append(process)
+        return process
+
+    yield start
+    for process in started:
+        process.close()
+        print(f'----- {process.module} log -----\n{process.log_path.read_text()}')
+
+
+class Topic:
+    """Messages of one probe subscription: raw CDR bytes as received, decoded on demand."""
+
+    def __init__(self, msg_type: type) -> None:
+        self.msg_type = msg_type
+        self.raw: list[bytes] = []
+
+    def __call__(self, data: bytes) -> None:
+        self.raw.append(data)
+
+    def __len__(self) -> int:
+        return len(self.raw)
+
+    def messages(self, start: int = 0) -> list:
+        return [deserialize_message(b, self.msg_type) for b in self.raw[start:]]
+
+    def last(self):
+        return deserialize_message(self.raw[-1], self.msg_type) if self.raw else None
+
+
+class Probe:
+    """A node of the test process, spun by an EventsExecutor in a thread of its own context."""
+
+    def __init__(self) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = Node(f'probe_{os.getpid()}', context=self.context)
+        self.executor = EventsExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        never = Future()
+        while not self._stop.is_set() and self.context.ok():
+            self.executor.spin_until_future_complete(never, timeout_sec=0.05)
+
+    def subscribe(self, topic: str, msg_type: type, depth: int = 10000) -> Topic:
+        sink = Topic(msg_type)
+        self.node.create_subscription(msg_type, topic, sink, depth, raw=True)
+        return sink
+
+    def publisher(self, topic: str, msg_type: type, depth: int = 100):
+        return self.node.create_publisher(msg_type, topic, depth)
+
+    def wait_for_publisher(self, topic: str, count: int = 1,
+                           timeout: float = DISCOVERY_TIMEOUT) -> None:
+        wait_until(lambda: self.node.count_publishers(topic) >= count, timeout,
+                   f'{count} publisher(s) of {topic}')
+
+    def wait_for_subscriber(self, topic: str, count: int = 1,
+                            timeout: float = DISCOVERY_TIMEOUT) -> None:
+        wait_until(lambda: self.node.count_subscribers(topic) >= count, timeout,
+                   f'{count} subscriber(s) of {topic}')
+
+    def wait_future(self, future: Future, timeout: float, what: str) -> Any:
+        wait_until(future.done, timeout, what)
+        return future.result()
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5.0)
+        self.node.destroy_node()
+        self.executor.shutdown(timeout_sec=1.0)
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def probe():
+    """Give each test a fresh probe node, so that no subscription outlives its test."""
+    p = Probe()
+    yield p
+    p.close()

@@ -1,0 +1,157 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Lockstep runs of the three nodes against the offline simulator, and run-to-run determinism.
+
+In lockstep the plant advances one step per command computed from its latest state, so a run is
+``simulate(delay_steps=0)`` carried over ROS: the states must equal the simulator's to rounding
+and the tracking metrics must agree within 1 %, for every registered controller.
+"""
+
+import importlib.util
+import math
+from pathlib import Path
+import signal
+import sys
+
+from debc_ros.core.controllers import REGISTRY
+from debc_ros.core.metrics import compute_metrics
+from debc_ros.core.reference import SinusoidReference
+from debc_ros.core.simulator import simulate
+from debc_ros.nodes.conversions import time_to_ns
+import numpy as np
+import pytest
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+
+def _harness():
+    """Load node_harness.py from this directory once (test directories are not packages)."""
+    if 'node_harness' not in sys.modules:
+        spec = importlib.util.spec_from_file_location(
+            'node_harness', Path(__file__).with_name('node_harness.py'))
+        module = importlib.util.module_from_spec(spec)
+        sys.modules['node_harness'] = module
+        spec.loader.exec_module(module)
+    return sys.modules['node_harness']
+
+
+harness = _harness()
+nodes, probe, wait_until = harness.nodes, harness.probe, harness.wait_until
+DISCOVERY_TIMEOUT = harness.DISCOVERY_TIMEOUT
+
+pytestmark = pytest.mark.ros
+
+RATE = 1000.0
+PERIOD_NS = 1_000_000
+STOPPED = 3  # plant status: stopped after a plant state error
+# Wall-clock bound of one lockstep run; lockstep runs far faster than real time.
+RUN_TIMEOUT = 120.0
+
+
+def lockstep_run(nodes, probe, controller_type: str, duration: float, **controller_params):
+    """
+    Run plant, generator and controller in lockstep until t = duration; stop them by SIGINT.
+
+    A run also ends when the plant reports that it stopped (the model failed, as the offline
+    simulator reports it). Returns (states, commands, stopped): the deduplicated /joint_states
+    messages from t_0 on with their raw CDR bytes, as many commands, and whether it stopped.
+    """
+    n = round(duration * RATE)
+    states = probe.subscribe('/joint_states', JointState)
+    commands = probe.subscribe('/controller/commands', Float64MultiArray)
+    status = probe.subscribe('/plant_simulator/status', Float64MultiArray)
+
+    def stopped():
+        last = status.last()
+        return last is not None and last.data[1] == STOPPED
+    plant = nodes('plant_simulator', mode='lockstep', case='disturbed', rate=RATE)
+    # The plant re-sends x_0 until the first command: once it arrives here, nothing is missed.
+    wait_until(lambda: len(states) > 0, DISCOVERY_TIMEOUT, 'x_0 from the plant')
+    # The loop starts when the controller has x_0 and ref(t_0): start the generator last, once
+    # the controller's commands reach this probe.
+    controller = nodes('controller', mode='lockstep', rate=RATE,
+                       controller_type=controller_type, **controller_params)
+    probe.wait_for_publisher('/controller/commands')
+    probe.wait_for_subscriber('/reference')
+    generator = nodes('trajectory_generator', mode='lockstep', rate=RATE)
+
+    def reached():
+        last = states.last()
+        return stopped() or (last is not None and time_to_ns(last.header.stamp) >= n * PERIOD_NS)
+    wait_until(reached, RUN_TIMEOUT, f't = {duration} s in /joint_states', poll=0.05)
+    for process in (controller, generator, plant):
+        process.send(signal.SIGINT)
+    for process in (controller, generator, plant):
+        assert process.wait() == 0, f'{process.module} exit status on SIGINT'
+
+    seen, unique = set(), []
+    for raw, msg in zip(states.raw, states.messages()):
+        stamp = time_to_ns(msg.header.stamp)
+        if stamp not in seen:
+            seen.add(stamp)
+            unique.append((stamp, msg, raw))
+    unique = unique[:n + 1]
+    stamps = [s for s, _, _ in unique]
+    assert stamps == [k * PERIOD_NS for k in range(len(unique))], 'states are not t_k = k / rate'
+    u = [tuple(m.data) for m in commands.messages()[:len(unique)]]
+    assert len(u) == len(unique), f'{len(u)} commands for {len(unique)} states'
+    return unique, u, stopped()
+
+
+def arrays(states, commands):
+    t = np.array([s / 1e9 for s, _, _ in states])
+    x = np.array([(m.position[0], m.velocity[0], m.position[1], m.velocity[1])
+                  for _, m, _ in states])
+    effort = np.array([tuple(m.effort) for _, m, _ in states])
+    return t, x, effort, np.array(commands)
+
+
+@pytest.mark.parametrize('controller_type', sorted(REGISTRY))
+def test_lockstep_matches_offline_simulation(nodes, probe, controller_type):
+    duration = 3.0
+    states, commands, stopped = lockstep_run(nodes, probe, controller_type, duration)
+    t, x, effort, u = arrays(states, commands)
+    sim = simulate(controller_type, 'disturbed', duration=duration, rate=RATE, delay_steps=0)
+    # Both stop at the same step if the arm leaves the model's domain (computed torque does).
+    assert stopped == (sim.failure is not None), sim.failure
+    assert len(t) == len(sim.t)
+
+    # The effort of state k+1 is the command computed from state k, applied over step k.
+    np.testing.assert_array_equal(effort[1:], u[:-1])
+    np.testing.assert_array_equal(effort[0], [0.0, 0.0])
+    np.testing.assert_allclose(x, sim.x, rtol=0.0, atol=1e-9)
+    np.testing.assert_allclose(u, sim.u, rtol=0.0, atol=1e-6)
+
+    ref = SinusoidReference()
+    q_d = np.array([ref(tk).q for tk in t])
+    ours = compute_metrics(t, x[:, [0, 2]], q_d, u).as_dict()
+    theirs = sim.metrics.as_dict()
+    for key, value in theirs.items():
+        assert math.isclose(ours[key], value, rel_tol=0.01, abs_tol=1e-12), \
+            f'{controller_type} {key}: ROS {ours[key]!r} vs simulate {value!r}'
+
+
+def test_two_lockstep_runs_are_identical(nodes, probe):
+    first, _, _ = lockstep_run(nodes, probe, 'debc', 2.0)
+    probe_2 = harness.Probe()
+    try:
+        second, _, _ = lockstep_run(nodes, probe_2, 'debc', 2.0)
+    finally:
+        probe_2.close()
+    assert len(first) == len(second)
+    differing = [k for k, (a, b) in enumerate(zip(first, second)) if a[2] != b[2]]
+    assert not differing, \
+        f'{len(differing)} /joint_states messages differ, first at k={differing[0]}'

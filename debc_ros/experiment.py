@@ -215,7 +215,7 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
     out_dir.mkdir(parents=True, exist_ok=True)
     bag = out_dir / 'bag'
     lockstep = mode == 'lockstep'
-    common = {'mode': mode, 'use_sim_time': lockstep}
+    common = {'mode': mode}
     label = label or f'{controller}/{case} ({mode})'
     monitor.reset()
     procs: list[NodeProcess] = []
@@ -237,8 +237,9 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
         monitor.wait_for(lambda: 'expected publishers matched' in recorder.log_text(),
                          STARTUP_TIMEOUT, 'the recorder to match the controller', procs)
         # Recorder, controller and this monitor: the plant starts once all three listen.
+        # The plant is the clock: it never runs on simulated time itself.
         procs.append(_start('plant_simulator', 'debc_ros.nodes.plant_simulator', [],
-                            {**common, 'rate': rate, 'case': case,
+                            {'mode': mode, 'rate': rate, 'case': case,
                              'wait_for_subscribers': 3}, out_dir))
         started = time.monotonic()
         limit = STARTUP_TIMEOUT + (duration * 5.0 if lockstep else duration * 2.0)
@@ -265,7 +266,7 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
             if p.name == 'recorder':
                 p.stop()
     try:
-        result = analyze(bag, out_dir / 'analysis')
+        result = analyze(bag, out_dir / 'analysis', end=duration)
         metrics, figures = result.metrics, list(result.figures)
         if not result.closed:
             note = (note + '; ' if note else '') + 'the bag was not closed'

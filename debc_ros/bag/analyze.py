@@ -153,9 +153,12 @@ def _align(run: RunData) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray
         warnings.append(f'{int((~finite).sum())} state samples with non-finite values '
                         'were left out')
         ts, q, u = ts[finite], q[finite], u[finite]
-    if ts.size < 2:
-        msg = f'{run.path}: fewer than 2 usable /joint_states samples'
+    if ts.size < 3:
+        msg = f'{run.path}: fewer than 3 usable /joint_states samples'
         raise BagError(msg)
+    # A state's effort is the input applied during the step that ended there; the metrics, like
+    # the offline simulator, pair x_k with the input held over [t_k, t_k+1): the next effort.
+    ts, q, u = ts[:-1], q[:-1], u[1:]
     return ts, q, _interp(ts, tr, qr), u, warnings
 
 
@@ -255,16 +258,24 @@ def _figures(result: AnalysisResult, dist: dict[str, Any] | None, out_dir: Path)
 
 
 def analyze(path: Path | str, out_dir: Path | str | None = None, *, transient: float = 1.0,
-            figures: bool = True) -> AnalysisResult:
+            figures: bool = True, end: float | None = None) -> AnalysisResult:
     """
     Analyse one run's bag and write ``metrics.json`` (and PNG figures) into ``out_dir``.
 
-    ``out_dir`` defaults to ``<bag>_analysis`` next to the bag. Raises BagError.
+    ``out_dir`` defaults to ``<bag>_analysis`` next to the bag. ``end`` (s after the first
+    state) drops later samples, e.g. what a run recorded while it was being stopped. Raises
+    BagError.
     """
     run = read_run(path, required=('/joint_states', '/reference'))
     ts, q, q_d, u, warnings = _align(run)
     t0 = float(ts[0])
     t = ts - t0
+    if end is not None:
+        keep = t <= end + 1e-9
+        if keep.sum() < 2:
+            msg = f'{run.path}: fewer than 2 state samples before t = {end:g} s'
+            raise BagError(msg)
+        t, ts, q, q_d, u = t[keep], ts[keep], q[keep], q_d[keep], u[keep]
     try:
         metrics = compute_metrics(t, q, q_d, u, transient=transient).as_dict()
     except ValueError as exc:
@@ -307,10 +318,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--transient', type=float, default=1.0,
                         help='seconds excluded from the steady metrics (default 1)')
     parser.add_argument('--no-figures', action='store_true', help='write metrics.json only')
+    parser.add_argument('--end', type=float,
+                        help='ignore samples later than this many seconds after the first')
     options = parser.parse_args(argv)
     try:
         result = analyze(options.bag, options.out_dir, transient=options.transient,
-                         figures=not options.no_figures)
+                         figures=not options.no_figures, end=options.end)
     except BagError as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2

@@ -28,14 +28,16 @@ def test_analysis_of_a_full_run(full_run, tmp_path):
     path, _ = full_run
     result = analyze(path, tmp_path / 'out')
     assert result.closed and result.out_dir == tmp_path / 'out'
-    assert result.t.shape == (3000,) and result.t[0] == 0.0
-    assert result.q.shape == result.q_d.shape == result.u.shape == (3000, 2)
+    # The last state has no next effort: the input held after it is unknown.
+    assert result.t.shape == (2999,) and result.t[0] == 0.0
+    assert result.q.shape == result.q_d.shape == result.u.shape == (2999, 2)
     expected = compute_metrics(result.t, result.q, result.q_d, result.u).as_dict()
     assert result.metrics == expected
     # The synthetic state lags the reference by 0.05 exp(-t) on both joints.
     lag = 0.05 * np.exp(-result.t)
     np.testing.assert_allclose(result.q - result.q_d, np.column_stack([lag, lag]), atol=1e-9)
-    np.testing.assert_allclose(result.u[:, 0], np.cos(result.t), atol=1e-9)
+    # u[k] is the input held over [t_k, t_k+1): the effort of the next state message.
+    np.testing.assert_allclose(result.u[:, 0], np.cos(result.t + 1e-3), atol=1e-9)
     assert set(result.disturbance) == {'phi', 'ell'}
     assert result.disturbance['phi'] < 0.02
     assert [s['labels'] for s in result.segments] == [

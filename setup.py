@@ -21,6 +21,7 @@ package_name = 'debc_ros'
 # One line per executable; `ros2 run debc_ros <name>` and the venv's bin/ use the same names.
 console_scripts = [
     'analyze = debc_ros.bag.analyze:main',
+    'experiment = debc_ros.experiment:main',
     'recorder = debc_ros.nodes.recorder:main',
     'replay = debc_ros.nodes.replay:main',
 ]

@@ -1,0 +1,53 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The main job end to end: real node processes, a bag, the analysis and the report."""
+
+import json
+from pathlib import Path
+import subprocess
+import sys
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+
+def test_single_lockstep_run_gives_bag_report_and_offline_match(tmp_path: Path):
+    out = subprocess.run(
+        [sys.executable, '-m', 'debc_ros.experiment', '--controller', 'smc', '--case',
+         'disturbed', '--duration', '2.0', '--output', str(tmp_path)],
+        capture_output=True, text=True, timeout=240)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert 'Traceback' not in out.stderr
+    report = Path(out.stdout.strip().split('report: ')[-1])
+    assert report.is_file()
+    data = json.loads((report.parent / 'metrics.json').read_text())
+    run = data['runs'][0]
+    ros, offline = run['metrics'], run['offline']
+    assert ros['samples'] >= 2000
+    for key in ('rms_error_steady_phi', 'rms_error_steady_ell', 'rms_input_phi'):
+        assert ros[key] == pytest.approx(offline[key], rel=0.01), key
+    bag = report.parent / run['bag']
+    assert (bag / 'metadata.yaml').is_file()
+    text = report.read_text()
+    assert '| smc | disturbed | ROS |' in text and '![' in text
+
+
+def test_bad_arguments_are_one_line_errors(tmp_path: Path):
+    out = subprocess.run([sys.executable, '-m', 'debc_ros.experiment', '--duration', '-1',
+                          '--output', str(tmp_path)], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 2
+    assert 'Traceback' not in out.stderr and 'duration' in out.stderr

@@ -217,6 +217,8 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
     lockstep = mode == 'lockstep'
     common = {'mode': mode}
     label = label or f'{controller}/{case} ({mode})'
+    # Messages of a previous run may still be queued: take them before counting this run's.
+    monitor.spin(0.5)
     monitor.reset()
     procs: list[NodeProcess] = []
     note = ''
@@ -276,7 +278,8 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
     if note.startswith('the plant stopped'):
         metrics = None
     progress.line(f'{label}: done in {time.monotonic() - wall0:.1f} s'
-                  + (f' ({monitor.latest_stamp / wall:.2f}x real time)' if wall > 0 else '')
+                  + (f' ({monitor.latest_stamp / wall:.2f}x real time)'
+                     if wall > 0 and monitor.latest_stamp > 0 else '')
                   + (f' - {note}' if note else ''))
     return RunSummary(controller, case, bag, metrics, figures,
                       offline=_offline(controller, case, duration, rate, mode), note=note,

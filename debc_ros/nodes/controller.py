@@ -75,10 +75,13 @@ CONTROLLER_PARAMETERS = (
 # do not re-derive.
 RUNTIME_READ_ONLY = {'debc': ('p', 'k_o')}
 
-LOOP_STATS_LABELS = ('period', 'exec_time', 'latency', 'overruns', 'stale_states', 'skipped',
-                     'ref_offset')
+LOOP_STATS_LABELS = ('period', 'exec_time', 'latency', 'arrival', 'overruns', 'stale_states',
+                     'skipped', 'ref_offset')
 # A period longer than this many nominal periods counts as an overrun.
 OVERRUN_FACTOR = 1.5
+# Realtime: references kept in the subscription queue; the one for the newest state is among the
+# last few.
+REALTIME_REFERENCE_DEPTH = 10
 # At most this many future references are buffered for matching by stamp.
 REFERENCE_BUFFER = 100_000
 # Lockstep: warn when a state has waited this long (s, wall clock) for its reference.
@@ -163,8 +166,11 @@ class ControllerNode(Node):
         self._stats_msg = stamped_array_msg(LOOP_STATS_LABELS)
         self._stats_pub = self.create_publisher(Float64MultiArray, '~/loop_stats', DEPTH)
         self._diag_msg = None
-        self.create_subscription(JointState, '/joint_states', self._on_state, DEPTH)
-        self.create_subscription(Float64MultiArray, '/reference', self._on_reference, DEPTH)
+        # Lockstep must see every message; realtime only ever uses the newest state.
+        state_depth = DEPTH if self.lockstep else 1
+        self.create_subscription(JointState, '/joint_states', self._on_state, state_depth)
+        self.create_subscription(Float64MultiArray, '/reference', self._on_reference,
+                                 DEPTH if self.lockstep else REALTIME_REFERENCE_DEPTH)
         if self.lockstep:
             self.create_timer(STARVED_AFTER, self._check_starved)
         else:
@@ -206,7 +212,8 @@ class ControllerNode(Node):
         except ValueError as error:
             self.get_logger().warning(f'state ignored: {error}', throttle_duration_sec=1.0)
             return
-        self._state = (stamp, x, time.perf_counter())
+        now = 0 if self.lockstep else self.get_clock().now().nanoseconds
+        self._state = (stamp, x, time.perf_counter(), now)
         if self.lockstep and stamp > self._last_stamp:
             self._lockstep_sample()
 
@@ -245,10 +252,10 @@ class ControllerNode(Node):
     def _lockstep_sample(self) -> None:
         if self._state is None or self._state[0] <= self._last_stamp:
             return
-        stamp, x, received = self._state
+        stamp, x, received, _ = self._state
         ref = self._reference_for(stamp, exact=True)
         if ref is not None:
-            self._sample(stamp, x, ref, received)
+            self._sample(stamp, x, ref, received, 0.0)
 
     def _check_starved(self) -> None:
         """Lockstep: a state that waits long for its reference means mismatched sample grids."""
@@ -266,13 +273,15 @@ class ControllerNode(Node):
         if self._state is None or (not self._references and self._older is None):
             self._counts['skipped'] += 1
             return
-        stamp, x, received = self._state
+        stamp, x, received, arrived_ns = self._state
         if stamp <= self._last_stamp:
             self._counts['stale_states'] += 1
-        self._sample(stamp, x, self._reference_for(stamp, exact=False), received)
+        self._sample(stamp, x, self._reference_for(stamp, exact=False), received,
+                     (arrived_ns - stamp) / 1e9)
 
     def _sample(self, stamp: int, x, ref_item: tuple[int, ReferenceSample],
-                received: float) -> None:
+                received: float, arrival: float) -> None:
+        """Compute, publish the command, then diagnostics and statistics (s, wall clock)."""
         start = time.perf_counter()
         t = sample_time(stamp, self.period_ns, self.period)
         ref = ref_item[1]
@@ -300,7 +309,7 @@ class ControllerNode(Node):
         self._diag_pub.publish(fill_stamped(self._diag_msg, t, self.law.diagnostics))
         c = self._counts
         self._stats_pub.publish(fill_stamped(
-            self._stats_msg, t, (period, done - start, latency, float(c['overruns']),
+            self._stats_msg, t, (period, done - start, latency, arrival, float(c['overruns']),
                                  float(c['stale_states']), float(c['skipped']),
                                  (ref_item[0] - stamp) / 1e9)))
         if self._check_due:

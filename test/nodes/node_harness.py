@@ -36,6 +36,7 @@ from typing import Any, Callable
 import pytest
 import rclpy
 from rclpy.context import Context
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
@@ -141,8 +142,14 @@ class Topic:
     def __init__(self, msg_type: type) -> None:
         self.msg_type = msg_type
         self.raw: list[bytes] = []
+        self.received: list[float] = []  # time.monotonic() of each message
+        self.matched = 0  # publishers matched at the DDS level (subscription matched event)
+
+    def on_matched(self, info) -> None:
+        self.matched = info.current_count
 
     def __call__(self, data: bytes) -> None:
+        self.received.append(time.monotonic())
         self.raw.append(data)
 
     def __len__(self) -> int:
@@ -175,8 +182,16 @@ class Probe:
 
     def subscribe(self, topic: str, msg_type: type, depth: int = 10000) -> Topic:
         sink = Topic(msg_type)
-        self.node.create_subscription(msg_type, topic, sink, depth, raw=True)
+        self.node.create_subscription(
+            msg_type, topic, sink, depth, raw=True,
+            event_callbacks=SubscriptionEventCallbacks(matched=sink.on_matched))
         return sink
+
+    def wait_matched(self, sink: Topic, count: int = 1,
+                     timeout: float = DISCOVERY_TIMEOUT) -> None:
+        """Wait until a subscription is matched with count publishers (DDS, not the graph)."""
+        wait_until(lambda: sink.matched >= count, timeout,
+                   f'{count} matched publisher(s) of {sink.msg_type.__name__}')
 
     def publisher(self, topic: str, msg_type: type, depth: int = 100):
         return self.node.create_publisher(msg_type, topic, depth)
@@ -209,3 +224,87 @@ def probe():
     p = Probe()
     yield p
     p.close()
+
+
+RATE = 1000.0
+PERIOD_NS = 1_000_000
+# Plant status codes (debc_ros.nodes.plant_simulator).
+WAITING, RUNNING, COMMAND_TIMEOUT, STOPPED = 0, 1, 2, 3
+# Wall-clock bound of one lockstep run; lockstep runs faster than real time.
+RUN_TIMEOUT = 120.0
+
+
+def stamp_ns(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+class LockstepRun:
+    """
+    Plant, generator and controller in lockstep, observed by the probe from x_0 on.
+
+    The plant re-sends x_0 until the first command, and the generator starts last, once the
+    probe's subscriptions matched the controller's publishers, so the probe sees every state and
+    every command (the graph alone shows a publisher before DDS has matched it).
+    """
+
+    def __init__(self, nodes, probe, controller_type: str, case: str = 'disturbed',
+                 **controller_params: Any) -> None:
+        from rosgraph_msgs.msg import Clock  # noqa: F401 (type support loaded before the run)
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray
+        self.probe = probe
+        self.states = probe.subscribe('/joint_states', JointState)
+        self.commands = probe.subscribe('/controller/commands', Float64MultiArray)
+        self.diagnostics = probe.subscribe('/controller/diagnostics', Float64MultiArray)
+        self.status = probe.subscribe('/plant_simulator/status', Float64MultiArray)
+        self.plant = nodes('plant_simulator', mode='lockstep', case=case, rate=RATE)
+        wait_until(lambda: len(self.states) > 0, DISCOVERY_TIMEOUT, 'x_0 from the plant')
+        self.controller = nodes('controller', mode='lockstep', rate=RATE,
+                                controller_type=controller_type, **controller_params)
+        probe.wait_matched(self.commands)
+        probe.wait_matched(self.diagnostics)
+        probe.wait_for_subscriber('/reference')
+        self.generator = nodes('trajectory_generator', mode='lockstep', rate=RATE)
+        self.processes = (self.controller, self.generator, self.plant)
+
+    def stopped(self) -> bool:
+        """Tell whether the plant reported a stop, after its model failed."""
+        last = self.status.last()
+        return last is not None and last.data[1] == STOPPED
+
+    def time(self) -> float:
+        """Give the plant time of the newest state received, in s."""
+        last = self.states.last()
+        return -1.0 if last is None else stamp_ns(last) / 1e9
+
+    def wait_for_time(self, t: float) -> None:
+        wait_until(lambda: self.stopped() or self.time() >= t - 1e-9, RUN_TIMEOUT,
+                   f't = {t} s in /joint_states', poll=0.02)
+
+    def stop(self, signum: int = signal.SIGINT) -> None:
+        """Signal all three; each must exit with status 0."""
+        for process in self.processes:
+            process.send(signum)
+        for process in self.processes:
+            assert process.wait() == 0, f'{process.module} exit status on signal {signum}'
+
+    def samples(self, duration: float) -> list[tuple[int, Any, bytes]]:
+        """(stamp ns, message, raw bytes) of states t_0 .. t_N, each once, checked complete."""
+        n = round(duration * RATE)
+        seen, unique = set(), []
+        for raw, msg in zip(self.states.raw, self.states.messages()):
+            stamp = stamp_ns(msg)
+            if stamp not in seen:
+                seen.add(stamp)
+                unique.append((stamp, msg, raw))
+        unique = unique[:n + 1]
+        stamps = [s for s, _, _ in unique]
+        assert stamps == [k * PERIOD_NS for k in range(len(unique))], \
+            'states are not t_k = k / rate, each once'
+        return unique
+
+    def command_values(self, count: int) -> list[tuple[float, float]]:
+        """Give the first count commands; in lockstep command k was computed from state k."""
+        u = [tuple(m.data) for m in self.commands.messages()[:count]]
+        assert len(u) == count, f'{len(u)} commands for {count} states'
+        return u

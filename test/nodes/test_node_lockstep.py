@@ -30,11 +30,8 @@ from debc_ros.core.controllers import REGISTRY
 from debc_ros.core.metrics import compute_metrics
 from debc_ros.core.reference import SinusoidReference
 from debc_ros.core.simulator import simulate
-from debc_ros.nodes.conversions import time_to_ns
 import numpy as np
 import pytest
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 
 
 def _harness():
@@ -49,66 +46,20 @@ def _harness():
 
 
 harness = _harness()
-nodes, probe, wait_until = harness.nodes, harness.probe, harness.wait_until
-DISCOVERY_TIMEOUT = harness.DISCOVERY_TIMEOUT
+nodes, probe = harness.nodes, harness.probe
 
 pytestmark = pytest.mark.ros
 
-RATE = 1000.0
-PERIOD_NS = 1_000_000
-STOPPED = 3  # plant status: stopped after a plant state error
-# Wall-clock bound of one lockstep run; lockstep runs far faster than real time.
-RUN_TIMEOUT = 120.0
+RATE = harness.RATE
 
 
-def lockstep_run(nodes, probe, controller_type: str, duration: float, **controller_params):
-    """
-    Run plant, generator and controller in lockstep until t = duration; stop them by SIGINT.
-
-    A run also ends when the plant reports that it stopped (the model failed, as the offline
-    simulator reports it). Returns (states, commands, stopped): the deduplicated /joint_states
-    messages from t_0 on with their raw CDR bytes, as many commands, and whether it stopped.
-    """
-    n = round(duration * RATE)
-    states = probe.subscribe('/joint_states', JointState)
-    commands = probe.subscribe('/controller/commands', Float64MultiArray)
-    status = probe.subscribe('/plant_simulator/status', Float64MultiArray)
-
-    def stopped():
-        last = status.last()
-        return last is not None and last.data[1] == STOPPED
-    plant = nodes('plant_simulator', mode='lockstep', case='disturbed', rate=RATE)
-    # The plant re-sends x_0 until the first command: once it arrives here, nothing is missed.
-    wait_until(lambda: len(states) > 0, DISCOVERY_TIMEOUT, 'x_0 from the plant')
-    # The loop starts when the controller has x_0 and ref(t_0): start the generator last, once
-    # the controller's commands reach this probe.
-    controller = nodes('controller', mode='lockstep', rate=RATE,
-                       controller_type=controller_type, **controller_params)
-    probe.wait_for_publisher('/controller/commands')
-    probe.wait_for_subscriber('/reference')
-    generator = nodes('trajectory_generator', mode='lockstep', rate=RATE)
-
-    def reached():
-        last = states.last()
-        return stopped() or (last is not None and time_to_ns(last.header.stamp) >= n * PERIOD_NS)
-    wait_until(reached, RUN_TIMEOUT, f't = {duration} s in /joint_states', poll=0.05)
-    for process in (controller, generator, plant):
-        process.send(signal.SIGINT)
-    for process in (controller, generator, plant):
-        assert process.wait() == 0, f'{process.module} exit status on SIGINT'
-
-    seen, unique = set(), []
-    for raw, msg in zip(states.raw, states.messages()):
-        stamp = time_to_ns(msg.header.stamp)
-        if stamp not in seen:
-            seen.add(stamp)
-            unique.append((stamp, msg, raw))
-    unique = unique[:n + 1]
-    stamps = [s for s, _, _ in unique]
-    assert stamps == [k * PERIOD_NS for k in range(len(unique))], 'states are not t_k = k / rate'
-    u = [tuple(m.data) for m in commands.messages()[:len(unique)]]
-    assert len(u) == len(unique), f'{len(u)} commands for {len(unique)} states'
-    return unique, u, stopped()
+def lockstep_run(nodes, probe, controller_type: str, duration: float):
+    """Run until t = duration (or until the plant stops); return states, commands, stopped."""
+    run = harness.LockstepRun(nodes, probe, controller_type)
+    run.wait_for_time(duration)
+    run.stop(signal.SIGINT)
+    states = run.samples(duration)
+    return states, run.command_values(len(states)), run.stopped()
 
 
 def arrays(states, commands):

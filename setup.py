@@ -21,9 +21,12 @@ package_name = 'debc_ros'
 # One line per executable; `ros2 run debc_ros <name>` and the venv's bin/ use the same names.
 console_scripts = [
     'analyze = debc_ros.bag.analyze:main',
+    'controller = debc_ros.nodes.controller:main',
     'experiment = debc_ros.experiment:main',
+    'plant_simulator = debc_ros.nodes.plant_simulator:main',
     'recorder = debc_ros.nodes.recorder:main',
     'replay = debc_ros.nodes.replay:main',
+    'trajectory_generator = debc_ros.nodes.trajectory_generator:main',
 ]
 
 setup(

@@ -54,7 +54,7 @@ from debc_ros.core.params import ParameterError, ParamSpec
 from debc_ros.nodes.conversions import (command_from_msg, CommandLengthError,
                                         CommandValueError, DEPTH, fill_stamped, joint_state_msg,
                                         ns_to_time, stamped_array_msg)
-from debc_ros.nodes.runtime import aligned_start_ns, run
+from debc_ros.nodes.runtime import aligned_start_ns, run, wall_clock
 from debc_ros.nodes.schema import COMMON_PARAMETERS, describe, NodeParameters, usage
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -200,14 +200,16 @@ class PlantSimulator(Node):
         self._clock_msg = Clock()
         self.create_subscription(Float64MultiArray, '/controller/commands', self._on_command,
                                  DEPTH)
-        self.create_timer(1.0 / p['status_rate'], self._publish_status)
+        self.wall = wall_clock()
+        self.create_timer(1.0 / p['status_rate'], self._publish_status, clock=self.wall)
 
         if self.lockstep:
-            self.create_timer(min(RESEND_PERIOD, p['command_timeout'] / 4.0), self._housekeeping)
+            self.create_timer(min(RESEND_PERIOD, p['command_timeout'] / 4.0), self._housekeeping,
+                              clock=self.wall)
         else:
             self._grid_ns = aligned_start_ns(self.period_ns) - self.period_ns
             self._stamp_ns = self._grid_ns
-            self.create_timer(self.dt, self._on_tick)
+            self.create_timer(self.dt, self._on_tick, clock=self.wall)
         self.get_logger().info(
             f'{p["mode"]} at {p["rate"]:g} Hz, case {p["case"]}, x0 {p["x0"]}; safe input on '
             f'command timeout ({p["command_timeout"]:g} s): u = [0, 0] A')
@@ -310,7 +312,7 @@ class PlantSimulator(Node):
 
     def _on_tick(self) -> None:
         """Realtime: integrate every period that ended since the last tick, then latch."""
-        grid = self.get_clock().now().nanoseconds // self.period_ns * self.period_ns
+        grid = self.wall.now().nanoseconds // self.period_ns * self.period_ns
         due = (grid - self._grid_ns) // self.period_ns
         if due <= 0 or self._state == STOPPED:
             return
@@ -337,7 +339,7 @@ class PlantSimulator(Node):
         elif self._state == RUNNING and \
                 time.monotonic() - self._waiting_since > self.params['command_timeout']:
             self._set_state(COMMAND_TIMEOUT)
-            self._pace_timer = self.create_timer(self.dt, self._pace)
+            self._pace_timer = self.create_timer(self.dt, self._pace, clock=self.wall)
 
     def _pace(self) -> None:
         """Lockstep during a command timeout: advance at real-time pace with the safe input."""

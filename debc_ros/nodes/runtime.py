@@ -31,25 +31,26 @@ from typing import Callable, Sequence
 
 from debc_ros.core.params import ParameterError
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 __all__ = ['EXIT_BAD_PARAMETER', 'StopFlag', 'aligned_start_ns', 'make_executor', 'run', 'spin',
-           'wants_help']
+           'wall_clock', 'wants_help']
 
 EXIT_BAD_PARAMETER = 2
 # Upper bound (s) of one EventsExecutor wait, so that shutdown is noticed.
 SPIN_TIMEOUT = 0.1
 
 
-def wants_help(argv: Sequence[str]) -> bool:
-    """Tell whether --help or -h comes before any --ros-args section."""
+def wants_help(argv: Sequence[str], flags: Sequence[str] = ('--help', '-h')) -> bool:
+    """Tell whether one of flags comes before any --ros-args section."""
     for arg in argv:
         if arg == '--ros-args':
             return False
-        if arg in ('--help', '-h'):
+        if arg in flags:
             return True
     return False
 
@@ -101,6 +102,16 @@ def spin(executor: Executor, stop: StopFlag) -> None:
         executor.spin_until_future_complete(never, timeout_sec=SPIN_TIMEOUT)
 
 
+def wall_clock() -> Clock:
+    """
+    Give the system clock, whatever use_sim_time says.
+
+    Realtime ticks and stamps, and every housekeeping timer, run on it: a node that uses
+    simulated time for its own clock must still tick when /clock is slow or absent.
+    """
+    return Clock(clock_type=ClockType.SYSTEM_TIME)
+
+
 def aligned_start_ns(period_ns: int, phase_ns: int = 0) -> int:
     """
     Sleep until the system clock is at ``phase_ns`` past a multiple of ``period_ns``.
@@ -119,12 +130,20 @@ def aligned_start_ns(period_ns: int, phase_ns: int = 0) -> int:
             time.sleep((remaining - 100_000) / 1e9)
 
 
-def run(node_class: Callable[[], Node], help_text: str,
-        args: Sequence[str] | None = None) -> int:
-    """Build the node and spin it until shutdown; return the process exit status."""
+def run(node_class: Callable[[], Node], help_text: str, args: Sequence[str] | None = None,
+        config: Callable[[], str] | None = None) -> int:
+    """
+    Build the node and spin it until shutdown; return the process exit status.
+
+    ``--help`` prints help_text; ``--print-config`` prints config(), a parameter file of the
+    defaults. Neither starts ROS.
+    """
     argv = sys.argv[1:] if args is None else list(args)
     if wants_help(argv):
         print(help_text)
+        return 0
+    if config is not None and wants_help(argv, ('--print-config',)):
+        print(config(), end='')
         return 0
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = StopFlag()

@@ -42,7 +42,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 __all__ = ['COMMON_PARAMETERS', 'Declared', 'NodeParameters', 'ParameterError', 'descriptor',
-           'describe', 'usage']
+           'describe', 'parameter_file', 'usage']
 
 _INT64_MAX = 2 ** 63 - 1
 
@@ -141,6 +141,46 @@ def usage(executable: str, summary: str, sections: Iterable[tuple[str, list[str]
         out.extend(lines)
         out.append('')
     return '\n'.join(out)
+
+
+def _yaml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, (list, tuple)):
+        return '[' + ', '.join(_yaml_value(v) for v in value) + ']'
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def parameter_file(node_name: str, header: str,
+                   entries: Iterable[tuple[str, ParamSpec, Any]]) -> str:
+    """
+    Write a ``node_name: ros__parameters:`` YAML file, one commented line per parameter.
+
+    entries are (full name, spec, value); dotted names become nested keys, in the given order.
+    Empty lists are left out: ROS's YAML parser cannot type them.
+    """
+    lines = [f'# {text}' if text else '#' for text in header.splitlines()]
+    lines += [f'{node_name}:', '  ros__parameters:']
+    opened: list[str] = []
+    for name, spec, value in entries:
+        if isinstance(value, list) and not value:
+            continue
+        *path, key = name.split('.')
+        common = 0
+        while common < min(len(path), len(opened)) and path[common] == opened[common]:
+            common += 1
+        opened = opened[:common]
+        for part in path[common:]:
+            lines.append('    ' + '  ' * len(opened) + f'{part}:')
+            opened.append(part)
+        bounds = ''
+        if spec.minimum is not None or spec.maximum is not None:
+            bounds = f' [{spec.minimum}, {spec.maximum}]'
+        text = f'{key}: {_yaml_value(value)}'
+        lines.append(f'    {"  " * len(opened)}{text:<24} # {spec.description}{bounds}')
+    return '\n'.join(lines) + '\n'
 
 
 Check = Callable[[dict[str, Any]], None]

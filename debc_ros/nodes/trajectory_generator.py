@@ -39,7 +39,7 @@ from __future__ import annotations
 from debc_ros.core.params import ParameterError, ParamSpec
 from debc_ros.core.reference import JointSinusoid, SinusoidReference
 from debc_ros.nodes.conversions import DEPTH, reference_msg, sample_time, time_to_ns
-from debc_ros.nodes.runtime import aligned_start_ns, run
+from debc_ros.nodes.runtime import aligned_start_ns, run, wall_clock
 from debc_ros.nodes.schema import COMMON_PARAMETERS, describe, NodeParameters, usage
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -124,7 +124,8 @@ class TrajectoryGenerator(Node):
         else:
             self._origin_ns = None
             aligned_start_ns(self.period_ns)
-            self.create_timer(self.period_ns / 1e9, self._on_tick)
+            self.wall = wall_clock()
+            self.create_timer(self.period_ns / 1e9, self._on_tick, clock=self.wall)
         self.get_logger().info(f'{p["mode"]} at {p["rate"]:g} Hz: {self.reference}')
 
     def _on_change(self, changes: dict) -> None:
@@ -152,7 +153,7 @@ class TrajectoryGenerator(Node):
             self._sent_until = max(self._sent_until, stamp)
 
     def _on_tick(self) -> None:
-        stamp = self.get_clock().now().nanoseconds // self.period_ns * self.period_ns
+        stamp = self.wall.now().nanoseconds // self.period_ns * self.period_ns
         if self._origin_ns is None:
             self._origin_ns = stamp
         if stamp == self._last_tick:

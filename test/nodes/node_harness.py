@@ -75,11 +75,11 @@ class NodeProcess:
     """One node executable in its own process group, with its output in a log file."""
 
     def __init__(self, module: str, params: dict[str, Any], log_dir: Path,
-                 args: tuple[str, ...] = ()) -> None:
+                 args: tuple[str, ...] = (), ros_args: tuple[str, ...] = ()) -> None:
         self.module = module
         self.log_path = log_dir / f'{module}-{time.monotonic_ns()}.log'
         command = [sys.executable, '-m', f'debc_ros.nodes.{module}', *args, '--ros-args',
-                   '--log-level', 'info']
+                   '--log-level', 'info', *ros_args]
         for name, value in params.items():
             command += ['-p', f'{name}:={ros_value(value)}']
         env = dict(os.environ)
@@ -125,8 +125,9 @@ def nodes(tmp_path):
     """
     started: list[NodeProcess] = []
 
-    def start(module: str, *args: str, **params: Any) -> NodeProcess:
-        process = NodeProcess(module, params, tmp_path, args)
+    def start(module: str, *args: str, ros_args: tuple[str, ...] = (),
+              **params: Any) -> NodeProcess:
+        process = NodeProcess(module, params, tmp_path, args, ros_args)
         started.append(process)
         return process
 

@@ -1,0 +1,80 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Track the paper's reference with one controller: plant, trajectory generator and controller.
+
+    ros2 launch debc_ros tracking.launch.py controller_type:=smc case:=nominal mode:=lockstep \
+        bag:=runs/smc_nominal
+
+``mode`` goes to every node. In lockstep the plant publishes /clock and the other nodes (and
+the recorder) use simulated time. ``bag`` names an output bag directory; when it is given the
+``recorder`` executable records the run topics (and /clock in lockstep).
+"""
+
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+PACKAGE = 'debc_ros'
+CONTROLLERS = ['debc', 'adaptive', 'smc', 'computed_torque']
+CASES = ['nominal', 'disturbed']
+MODES = ['realtime', 'lockstep']
+
+
+def _nodes(context):
+    """Build the node actions once the arguments are known."""
+    controller_type = LaunchConfiguration('controller_type').perform(context)
+    case = LaunchConfiguration('case').perform(context)
+    mode = LaunchConfiguration('mode').perform(context)
+    bag = LaunchConfiguration('bag').perform(context)
+    lockstep = mode == 'lockstep'
+    config = os.path.join(get_package_share_directory(PACKAGE), 'config')
+    simulated = {'use_sim_time': lockstep}
+    actions = [
+        Node(package=PACKAGE, executable='plant_simulator', name='plant_simulator',
+             output='screen',
+             parameters=[os.path.join(config, f'plant_{case}.yaml'), {'mode': mode}]),
+        Node(package=PACKAGE, executable='trajectory_generator', name='trajectory_generator',
+             output='screen',
+             parameters=[os.path.join(config, 'trajectory.yaml'), {'mode': mode}, simulated]),
+        Node(package=PACKAGE, executable='controller', name='controller', output='screen',
+             parameters=[os.path.join(config, 'controller.yaml'),
+                         {'mode': mode, 'controller_type': controller_type}, simulated]),
+    ]
+    if bag:
+        arguments = ['-o', bag] + (['--clock'] if lockstep else [])
+        actions.append(Node(package=PACKAGE, executable='recorder', name='recorder',
+                            output='screen', arguments=arguments, parameters=[simulated]))
+    return actions
+
+
+def generate_launch_description():
+    """Declare the arguments; the nodes follow from them."""
+    return LaunchDescription([
+        DeclareLaunchArgument('controller_type', default_value='debc', choices=CONTROLLERS,
+                              description='tracking law at start (switchable at runtime)'),
+        DeclareLaunchArgument('case', default_value='disturbed', choices=CASES,
+                              description='external disturbance: config/plant_<case>.yaml'),
+        DeclareLaunchArgument('mode', default_value='realtime', choices=MODES,
+                              description='realtime: wall-clock timers; lockstep: deterministic, '
+                                          'faster than real time, simulated time'),
+        DeclareLaunchArgument('bag', default_value='',
+                              description='output bag directory; empty: no recording'),
+        OpaqueFunction(function=_nodes),
+    ])

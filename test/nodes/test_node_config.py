@@ -161,6 +161,8 @@ class _Recorded:
 
 
 class _Configuration(_Recorded):
+    """Stand-in for LaunchConfiguration: performs to the argument's value in the context."""
+
     def perform(self, context):
         return context[self.args[0]]
 

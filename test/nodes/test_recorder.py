@@ -145,7 +145,8 @@ def test_sigkill_leaves_a_readable_unclosed_bag(tmp_path):
     assert not run.closed
     assert run.topics['/joint_states'].message_count == 2000
     result = analyze(bag, tmp_path / 'analysis', figures=False)
-    assert result.closed is False and result.metrics['samples'] == 2000
+    # Every state but the last pairs with the input held after it.
+    assert result.closed is False and result.metrics['samples'] == 1999
     assert any('not closed' in w for w in result.warnings)
 
 

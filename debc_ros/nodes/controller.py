@@ -322,12 +322,16 @@ class ControllerNode(Node):
         self._last_tick = start
         if not self.lockstep and period > OVERRUN_FACTOR * self.period:
             self._counts['overruns'] += 1
-        self._diag_pub.publish(fill_stamped(self._diag_msg, t, self.law.diagnostics))
-        c = self._counts
-        self._stats_pub.publish(fill_stamped(
-            self._stats_msg, t, (period, done - start, latency, arrival, float(c['overruns']),
-                                 float(c['stale_states']), float(c['skipped']),
-                                 (ref_item[0] - stamp) / 1e9)))
+        # Per-step topics nobody reads are not built: a publish costs tens of microseconds, a
+        # lockstep step a few hundred; the count costs under one.
+        if self._diag_pub.get_subscription_count():
+            self._diag_pub.publish(fill_stamped(self._diag_msg, t, self.law.diagnostics))
+        if self._stats_pub.get_subscription_count():
+            c = self._counts
+            self._stats_pub.publish(fill_stamped(
+                self._stats_msg, t, (period, done - start, latency, arrival,
+                                     float(c['overruns']), float(c['stale_states']),
+                                     float(c['skipped']), (ref_item[0] - stamp) / 1e9)))
         if self._check_due:
             self._check_due = False
             self._sampled_check(x, ref)

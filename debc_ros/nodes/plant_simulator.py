@@ -72,7 +72,7 @@ STATE_NAMES = {WAITING: 'waiting for the first command', RUNNING: 'running',
                COMMAND_TIMEOUT: 'command timeout, safe input applied',
                STOPPED: 'stopped after a plant state error'}
 STATUS_LABELS = ('state', 'commands', 'rejected_nonfinite', 'rejected_length', 'watchdog_trips',
-                 'steps', 'late_ticks', 'missed_steps')
+                 'steps', 'late_ticks', 'missed_steps', 'held_commands')
 DISTURBANCE_LABELS = ('w_phi', 'w_ell')
 
 # Realtime: at most this many missed periods are integrated at one late tick; the rest are
@@ -182,6 +182,7 @@ class PlantSimulator(Node):
         self._applied = SAFE_INPUT     # input of the step that ended at the current state
         self._latched = SAFE_INPUT     # realtime: input for the step now running
         self._latest = None            # newest valid command
+        self._fresh = False            # realtime: a command arrived since the last latch
         self._last_command = 0.0       # time.monotonic() of the newest valid command
         self._stamp_ns = 0             # stamp of the current state
         self._k = 0                    # steps integrated: plant time is k / rate, as simulate's
@@ -235,6 +236,7 @@ class PlantSimulator(Node):
             return
         self._counts['commands'] += 1
         self._latest = u
+        self._fresh = True
         self._last_command = time.monotonic()
         if self._state == STOPPED:
             return
@@ -266,6 +268,9 @@ class PlantSimulator(Node):
         if self._state == RUNNING and self._timed_out():
             self._set_state(COMMAND_TIMEOUT)
         if self._state == RUNNING:
+            if not self._fresh:
+                self._counts['held_commands'] += 1
+            self._fresh = False
             return self._latest
         return SAFE_INPUT
 
@@ -296,7 +301,7 @@ class PlantSimulator(Node):
 
     def _publish_disturbance(self, x, u: tuple[float, float], t: float, stamp_ns: int) -> None:
         """Publish w = q_ddot - u at state x and plant time t, u being held from t on."""
-        if self._dist_pub is not None:
+        if self._dist_pub is not None and self._dist_pub.get_subscription_count():
             plant = self.plant
             w = lumped_disturbance(plant.params, x, u[0], u[1], *plant.disturbance(t))
             self._dist_pub.publish(fill_stamped(self._dist_msg, stamp_ns / 1e9, w))

@@ -24,6 +24,7 @@ cannot start (an invalid parameter) exits with status 2.
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import time
@@ -37,8 +38,8 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-__all__ = ['EXIT_BAD_PARAMETER', 'StopFlag', 'aligned_start_ns', 'make_executor', 'run', 'spin',
-           'wall_clock', 'wants_help']
+__all__ = ['EXIT_BAD_PARAMETER', 'StopFlag', 'aligned_start_ns', 'make_executor',
+           'run', 'set_realtime_priority', 'spin', 'wall_clock', 'wants_help']
 
 EXIT_BAD_PARAMETER = 2
 # Upper bound (s) of one EventsExecutor wait, so that shutdown is noticed.
@@ -102,6 +103,22 @@ def spin(executor: Executor, stop: StopFlag) -> None:
         executor.spin_until_future_complete(never, timeout_sec=SPIN_TIMEOUT)
 
 
+def set_realtime_priority(priority: int) -> str | None:
+    """
+    Put every thread of this process under SCHED_FIFO at priority; return an error or None.
+
+    Threads that exist (the DDS threads, the executor's) are changed one by one through
+    /proc/self/task; threads started later inherit the policy of the thread that starts them.
+    """
+    param = os.sched_param(priority)
+    try:
+        for tid in os.listdir('/proc/self/task'):
+            os.sched_setscheduler(int(tid), os.SCHED_FIFO, param)
+    except (OSError, AttributeError) as error:
+        return f'{type(error).__name__}: {error}'
+    return None
+
+
 def wall_clock() -> Clock:
     """
     Give the system clock, whatever use_sim_time says.
@@ -153,6 +170,14 @@ def run(node_class: Callable[[], Node], help_text: str, args: Sequence[str] | No
         node = node_class()
         executor = make_executor(node.get_parameter('executor').value)
         executor.add_node(node)
+        priority = node.get_parameter('realtime_priority').value
+        if priority and node.get_parameter('mode').value == 'realtime':
+            error = set_realtime_priority(priority)
+            if error:
+                node.get_logger().warning(f'realtime_priority {priority} not applied ({error}); '
+                                          'running at normal priority')
+            else:
+                node.get_logger().info(f'every thread runs SCHED_FIFO at priority {priority}')
         spin(executor, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -53,8 +53,13 @@ EXECUTOR = ParamSpec('executor', 'events',
                      'events: rclpy.experimental.EventsExecutor; single: SingleThreadedExecutor',
                      read_only=True, choices=('events', 'single'))
 
+PRIORITY = ParamSpec('realtime_priority', 0,
+                     'realtime: SCHED_FIFO priority of every thread of the process, 1-99 (needs '
+                     'CAP_SYS_NICE or root); 0 leaves the scheduler alone', 0, 99,
+                     read_only=True)
+
 # Every node has these.
-COMMON_PARAMETERS = (MODE, EXECUTOR)
+COMMON_PARAMETERS = (MODE, EXECUTOR, PRIORITY)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,347 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Node timing at 1 kHz: the realtime loop, and lockstep speed against a plain ping-pong.
+
+For each rclpy executor (``--executors``, default EventsExecutor then SingleThreadedExecutor):
+
+* ping-pong: two processes, JointState -> Float64MultiArray and back, as fast as they go: the
+  cost of one round trip through rclpy and Fast DDS, which bounds a lockstep step.
+* lockstep: plant, trajectory generator and controller (debc, disturbed case); plant steps per
+  wall-clock second from the plant's ~/status, the share of the ping-pong rate, and the
+  real-time factor at 1 kHz.
+* realtime (``--realtime-duration`` s): the three nodes and, if debc_ros has it, the recorder;
+  from the controller's /controller/loop_stats (read back from the bag, so nothing else
+  subscribes): the share of control periods over 1.5 times nominal and the latency from a
+  state's stamp to the command computed from it (p50, p99, max), plus each process's CPU.
+
+Prints one JSON object. Runs on a private ROS_DOMAIN_ID, localhost only.
+"""
+
+import argparse
+import fcntl
+import importlib.util
+import json
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = Path(__file__).resolve().parents[1]
+TICK = os.sysconf('SC_CLK_TCK')
+RATE = 1000.0
+NODES = ('plant_simulator', 'trajectory_generator', 'controller')
+
+
+def claim_domain():
+    """Lock a ROS domain id the way the test suite does, so the two never share one."""
+    for domain in range(201, 1, -1):
+        handle = open(f'/tmp/debc_ros_test_domain_{domain}.lock', 'w')
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        return domain, handle
+    raise RuntimeError('no free ROS domain id')
+
+
+def cpu_seconds(pid: int) -> float:
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / TICK
+
+
+def percentile(values, q: float) -> float:
+    ordered = sorted(values)
+    if not ordered:
+        return float('nan')
+    index = min(len(ordered) - 1, max(0, round(q / 100.0 * (len(ordered) - 1))))
+    return ordered[index]
+
+
+class Process:
+    """A child in its own session, output to a log file."""
+
+    def __init__(self, args: list[str], log: Path) -> None:
+        self.log = log
+        self._handle = log.open('w')
+        env = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED='1')
+        self.popen = subprocess.Popen([sys.executable, *args], cwd=ROOT, env=env,
+                                      stdout=self._handle, stderr=subprocess.STDOUT,
+                                      start_new_session=True)
+
+    @classmethod
+    def node(cls, module: str, log_dir: Path, *params: str, args=()) -> 'Process':
+        ros = []
+        for p in params:
+            ros += ['-p', p]
+        return cls(['-m', f'debc_ros.nodes.{module}', *args, '--ros-args', '--log-level',
+                    'warn', *ros], log_dir / f'{module}.log')
+
+    def stop(self, signum: int = signal.SIGINT, timeout: float = 20.0) -> int:
+        if self.popen.poll() is None:
+            os.killpg(self.popen.pid, signum)
+        try:
+            return self.popen.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.popen.pid, signal.SIGKILL)
+            return self.popen.wait()
+        finally:
+            self._handle.close()
+
+
+# Ping-pong: this file run with --role ping or --role pong.
+
+def _spin_loop(executor, done) -> None:
+    from rclpy.task import Future
+    never = Future()
+    while not done():
+        if type(executor).__name__ == 'SingleThreadedExecutor':
+            executor.spin_once(timeout_sec=0.1)
+        else:
+            executor.spin_until_future_complete(never, timeout_sec=0.1)
+
+
+def ping_pong(role: str, executor_name: str, count: int, deadline: float) -> None:
+    import rclpy
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from debc_ros.nodes.runtime import make_executor
+    rclpy.init()
+    node = Node(f'bench_{role}')
+    executor = make_executor(executor_name)
+    executor.add_node(node)
+    end = time.monotonic() + deadline
+    if role == 'pong':
+        publisher = node.create_publisher(Float64MultiArray, '/bench/pong', 10)
+        reply = Float64MultiArray()
+
+        def on_ping(msg):
+            reply.data = [msg.position[0], msg.position[1]]
+            publisher.publish(reply)
+        node.create_subscription(JointState, '/bench/ping', on_ping, 10)
+        _spin_loop(executor, lambda: time.monotonic() > end)
+        return
+    publisher = node.create_publisher(JointState, '/bench/ping', 10)
+    state = JointState(name=['phi', 'ell'], position=[0.0, 1.0], velocity=[0.0, 0.0],
+                       effort=[0.0, 0.0])
+    marks = {'n': 0}
+
+    def send():
+        state.header.stamp.nanosec = marks['n'] % 1_000_000_000
+        publisher.publish(state)
+
+    def on_pong(msg):
+        marks['n'] += 1
+        if marks['n'] == 1000:
+            marks['start'] = time.perf_counter()
+        if marks['n'] < count + 1000:
+            send()
+        else:
+            marks['stop'] = time.perf_counter()
+    node.create_subscription(Float64MultiArray, '/bench/pong', on_pong, 10)
+    _spin_loop(executor, lambda: publisher.get_subscription_count() > 0
+               and node.count_publishers('/bench/pong') > 0 or time.monotonic() > end)
+    # Endpoints are in the graph; give DDS matching a moment before the first message.
+    settle = time.monotonic() + 1.0
+    _spin_loop(executor, lambda: time.monotonic() > settle)
+    send()
+    _spin_loop(executor, lambda: 'stop' in marks or time.monotonic() > end)
+    rate = count / (marks['stop'] - marks['start']) if 'stop' in marks else 0.0
+    print(json.dumps({'round_trips_per_s': rate}), flush=True)
+
+
+def run_ping_pong(executor: str, log_dir: Path, count: int = 10000) -> float:
+    pong = Process([__file__, '--role', 'pong', '--executor', executor],
+                   log_dir / f'pong_{executor}.log')
+    out = subprocess.run([sys.executable, __file__, '--role', 'ping', '--executor', executor,
+                          '--count', str(count)], cwd=ROOT, capture_output=True, text=True,
+                         timeout=180, env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    pong.stop(signal.SIGKILL)
+    return json.loads(out.stdout.strip().splitlines()[-1])['round_trips_per_s']
+
+
+# The node runs, observed from this process.
+
+class Observer:
+    """A node of this process that follows the plant's ~/status (10 Hz)."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.node import Node
+        from std_msgs.msg import Float64MultiArray
+
+        from debc_ros.nodes.conversions import stamped_from_msg
+        from debc_ros.nodes.runtime import make_executor
+        rclpy.init()
+        self.node = Node('bench_observer')
+        self.executor = make_executor('events')
+        self.executor.add_node(self.node)
+        self.status = []
+        self.node.create_subscription(
+            Float64MultiArray, '/plant_simulator/status',
+            lambda m: self.status.append((time.monotonic(), stamped_from_msg(m).as_dict())),
+            100)
+
+    def spin_until(self, predicate, timeout: float, what: str) -> None:
+        end = time.monotonic() + timeout
+        _spin_loop(self.executor, lambda: predicate() or time.monotonic() > end)
+        if not predicate():
+            raise RuntimeError(f'timed out waiting for {what}')
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        _spin_loop(self.executor, lambda: time.monotonic() > end)
+
+    def steps(self) -> tuple[float, float]:
+        t, status = self.status[-1]
+        return t, status['steps']
+
+    def running(self) -> bool:
+        return bool(self.status) and self.status[-1][1]['state'] == 1.0
+
+    def close(self) -> None:
+        import rclpy
+        self.node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def run_lockstep(observer: Observer, executor: str, log_dir: Path, window: float) -> dict:
+    procs = [Process.node(m, log_dir, 'mode:=lockstep', f'executor:={executor}')
+             for m in NODES]
+    try:
+        observer.status.clear()
+        observer.spin_until(lambda: observer.running() and observer.steps()[1] > 1000, 60.0,
+                            'the lockstep loop')
+        observer.status.clear()
+        observer.spin_until(lambda: bool(observer.status), 5.0, 'a status of this plant')
+        t0, s0 = observer.steps()
+        observer.spin_for(window)
+        t1, s1 = observer.steps()
+    finally:
+        codes = [p.stop() for p in procs]
+    steps_per_s = (s1 - s0) / (t1 - t0)
+    return {'steps_per_s': round(steps_per_s, 1), 'real_time_factor': round(steps_per_s / RATE, 3),
+            'exit_codes': codes}
+
+
+def run_realtime(observer: Observer, executor: str, log_dir: Path, duration: float,
+                 with_recorder: bool, priority: int, extra: list[str]) -> dict:
+    from debc_ros.bag import read_run
+    bag = log_dir / f'realtime_{executor}_{priority}'
+    recorder = None
+    if with_recorder:
+        recorder = Process(['-m', 'debc_ros.nodes.recorder', '-o', str(bag), '--executor',
+                            executor], log_dir / f'recorder_{executor}.log')
+    procs = [Process.node(m, log_dir, f'executor:={executor}', f'realtime_priority:={priority}',
+                          *extra)
+             for m in NODES]
+    cpu = {}
+    try:
+        observer.status.clear()
+        observer.spin_until(lambda: observer.running() and observer.steps()[1] > 2000, 60.0,
+                            'the realtime loop')
+        everyone = procs + ([recorder] if recorder else [])
+        observer.status.clear()
+        observer.spin_until(lambda: bool(observer.status), 5.0, 'a status of this plant')
+        first = observer.status[-1][1]
+        c0 = {p.log.stem: cpu_seconds(p.popen.pid) for p in everyone}
+        w0 = time.monotonic()
+        observer.spin_for(duration)
+        w1 = time.monotonic()
+        cpu = {p.log.stem: round((cpu_seconds(p.popen.pid) - c0[p.log.stem]) / (w1 - w0), 3)
+               for p in everyone}
+        status = observer.status[-1][1]
+    finally:
+        if recorder is not None:
+            recorder.stop()
+        codes = [p.stop() for p in procs]
+    steps = max(1.0, status['steps'] - first['steps'])
+    result = {'duration_s': duration, 'recorder': with_recorder, 'realtime_priority': priority,
+              'cpu_cores': cpu,
+              'plant_late_tick_share': (status['late_ticks'] - first['late_ticks']) / steps,
+              'plant_missed_steps': status['missed_steps'] - first['missed_steps'],
+              'plant_held_command_share': (status['held_commands'] - first['held_commands'])
+              / steps,
+              'exit_codes': codes}
+    if with_recorder:
+        stats = read_run(bag, required=('/controller/loop_stats',)).loop_stats
+        keep = stats.t >= stats.t[0] + (stats.t[-1] - stats.t[0] - duration)
+        period = stats.column('period')[keep]
+        latency = stats.column('latency')[keep]
+        stale = stats.column('stale_states')[keep]
+        result.update({
+            'samples': int(keep.sum()),
+            'periods_over_1.5x_share': float((period > 1.5 / RATE).mean()),
+            'latency_ms': {'p50': round(percentile(latency, 50) * 1e3, 3),
+                           'p99': round(percentile(latency, 99) * 1e3, 3),
+                           'max': round(float(latency.max()) * 1e3, 3)},
+            'stale_state_share': float((stale[-1] - stale[0]) / max(1, keep.sum())),
+        })
+    return result
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--executors', default='events,single')
+    parser.add_argument('--realtime-duration', type=float, default=30.0)
+    parser.add_argument('--lockstep-window', type=float, default=10.0)
+    parser.add_argument('--priorities', default='0,50',
+                        help='realtime_priority values of the realtime runs (0: normal)')
+    parser.add_argument('--node-param', action='append', default=[],
+                        help='extra NAME:=VALUE for every node of the realtime runs')
+    parser.add_argument('--role', choices=('ping', 'pong'), help=argparse.SUPPRESS)
+    parser.add_argument('--executor', default='events', help=argparse.SUPPRESS)
+    parser.add_argument('--count', type=int, default=10000, help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.role:
+        ping_pong(args.role, args.executor, args.count, deadline=120.0)
+        return 0
+
+    domain, _lock = claim_domain()
+    os.environ['ROS_DOMAIN_ID'] = str(domain)
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    with_recorder = importlib.util.find_spec('debc_ros.nodes.recorder') is not None
+    results = {'rate_hz': RATE, 'cores': os.cpu_count(), 'executors': {}}
+    observer = Observer()
+    try:
+        with tempfile.TemporaryDirectory(prefix='bench_nodes_') as tmp:
+            for executor in args.executors.split(','):
+                log_dir = Path(tmp)
+                pp = run_ping_pong(executor, log_dir)
+                lockstep = run_lockstep(observer, executor, log_dir, args.lockstep_window)
+                lockstep['share_of_ping_pong'] = round(lockstep['steps_per_s'] / pp, 3) \
+                    if pp else None
+                results['executors'][executor] = {
+                    'ping_pong_round_trips_per_s': round(pp, 1),
+                    'lockstep': lockstep,
+                    'realtime': [run_realtime(observer, executor, log_dir,
+                                              args.realtime_duration, with_recorder,
+                                              int(priority), args.node_param)
+                                 for priority in args.priorities.split(',')],
+                }
+    finally:
+        observer.close()
+    print(json.dumps(results, indent=2))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -145,8 +145,8 @@ def config_text() -> str:
 class ControllerNode(Node):
     """Pairs states with references, runs the active law and reports its timing."""
 
-    def __init__(self) -> None:
-        super().__init__('controller')
+    def __init__(self, **node_options) -> None:
+        super().__init__('controller', **node_options)
         self.params = NodeParameters(self)
         p = self.params.declare(COMMON_PARAMETERS + CONTROLLER_PARAMETERS)
         for name, cls in REGISTRY.items():

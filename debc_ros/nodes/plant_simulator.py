@@ -154,8 +154,8 @@ HELP = usage(
 class PlantSimulator(Node):
     """The arm, its disturbance and the command watchdog; all physics lives in ArmPlant."""
 
-    def __init__(self) -> None:
-        super().__init__('plant_simulator')
+    def __init__(self, **node_options) -> None:
+        super().__init__('plant_simulator', **node_options)
         self.params = NodeParameters(self)
         p = self.params.declare(COMMON_PARAMETERS + PLANT_PARAMETERS)
         arm = self.params.declare(ARM_PARAMETERS, 'arm.')

@@ -38,6 +38,7 @@ from typing import Any, Callable, Iterable, Mapping
 from debc_ros.core.params import ParameterError, ParamSpec
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -219,8 +220,11 @@ class NodeParameters:
             name = namespace + spec.name
             frozen = spec.read_only or spec.name in forced
             default = (defaults or {}).get(spec.name, spec.default)
-            value = self._node.declare_parameter(name, default,
-                                                 descriptor(spec, frozen)).value
+            try:
+                value = self._node.declare_parameter(name, default,
+                                                     descriptor(spec, frozen)).value
+            except (InvalidParameterTypeException, InvalidParameterValueException) as error:
+                raise ParameterError(str(error)) from None
             checked = _validate(spec, value)
             self._entries[name] = Declared(name, spec, frozen)
             self._values[name] = checked

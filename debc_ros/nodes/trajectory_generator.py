@@ -98,8 +98,8 @@ def reference_from_values(values: dict) -> SinusoidReference:
 class TrajectoryGenerator(Node):
     """Samples the reference at the plant's instants and publishes them stamped."""
 
-    def __init__(self) -> None:
-        super().__init__('trajectory_generator')
+    def __init__(self, **node_options) -> None:
+        super().__init__('trajectory_generator', **node_options)
         self.params = NodeParameters(self)
         p = self.params.declare(COMMON_PARAMETERS + GENERATOR_PARAMETERS)
         for joint, specs in JOINT_PARAMETERS.items():

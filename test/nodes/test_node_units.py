@@ -1,0 +1,207 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+In-process checks of the node helpers: message layouts, the parameter schema, node set-up.
+
+No other process and no graph traffic: nodes are built in a private rclpy context and never
+spun, so these run in a fraction of a second.
+"""
+
+import math
+
+from debc_ros.core.disturbance import disturbance_case
+from debc_ros.core.params import ParameterError, ParamSpec
+from debc_ros.core.reference import SinusoidReference
+from debc_ros.nodes import conversions as conv
+from debc_ros.nodes.controller import ControllerNode
+from debc_ros.nodes.plant_simulator import PlantSimulator
+from debc_ros.nodes.runtime import wants_help
+from debc_ros.nodes.schema import NodeParameters
+from debc_ros.nodes.trajectory_generator import TrajectoryGenerator
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from std_msgs.msg import Float64MultiArray
+
+
+@pytest.fixture
+def context():
+    ctx = Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+def test_joint_state_round_trip():
+    msg = conv.joint_state_msg(1_500_000_000, (3.0, 0.1, 1.2, -0.2), (0.5, -0.5))
+    assert list(msg.name) == ['phi', 'ell']
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (1, 500_000_000)
+    assert list(msg.effort) == [0.5, -0.5]
+    assert conv.state_from_joint_state(msg) == (1_500_000_000, (3.0, 0.1, 1.2, -0.2))
+    msg.name = ['ell', 'phi']
+    assert conv.state_from_joint_state(msg)[1] == (1.2, -0.2, 3.0, 0.1)
+    msg.position = [math.nan, 3.0]
+    with pytest.raises(ValueError, match='not finite'):
+        conv.state_from_joint_state(msg)
+
+
+def test_commands_are_checked():
+    assert conv.command_from_msg(conv.command_msg(1.0, -2.0)) == (1.0, -2.0)
+    for data, error in (([1.0], conv.CommandLengthError), ([], conv.CommandLengthError),
+                        ([1.0, 2.0, 3.0], conv.CommandLengthError),
+                        ([math.nan, 0.0], conv.CommandValueError),
+                        ([0.0, -math.inf], conv.CommandValueError)):
+        with pytest.raises(error):
+            conv.command_from_msg(Float64MultiArray(data=data))
+
+
+def test_reference_layout_follows_the_contract():
+    sample = SinusoidReference()(0.1)
+    msg = conv.reference_msg(0.1, sample)
+    dims = [(d.label, d.size, d.stride) for d in msg.layout.dim]
+    assert dims == [('derivative', 3, 6), ('joint', 2, 2)]
+    assert msg.layout.data_offset == 1 and len(msg.data) == 7
+    # Element (i, j) is data[1 + 2 i + j]: derivative i of joint j.
+    assert msg.data[1 + 2 * 2 + 1] == sample.q_ddot[1]
+    t, back = conv.reference_from_msg(msg)
+    assert t == 0.1 and back == sample
+    msg.layout.dim.pop()
+    with pytest.raises(ValueError, match='layout'):
+        conv.reference_from_msg(msg)
+
+
+def test_stamped_arrays_carry_their_labels():
+    msg = conv.fill_stamped(conv.stamped_array_msg(('w_hat_phi', 'w_hat_ell')), 2.5, (1.0, 2.0))
+    assert msg.layout.data_offset == 1
+    assert msg.layout.dim[0].label == 'w_hat_phi,w_hat_ell'
+    read = conv.stamped_from_msg(msg)
+    assert read.stamp == 2.5 and read.as_dict() == {'w_hat_phi': 1.0, 'w_hat_ell': 2.0}
+
+
+def test_sample_time_is_the_simulators_grid():
+    period = 1.0 / 1000.0
+    for k in (0, 1, 7, 999, 123456):
+        assert conv.sample_time(k * 1_000_000, 1_000_000, period) == k * period
+    assert conv.sample_time(1_500_000 + 1, 1_000_000, period) == 0.001500001
+    assert conv.seconds_to_ns(conv.ns_to_seconds(123_456_789_000)) == 123_456_789_000
+
+
+def test_help_flag_before_ros_args_only():
+    assert wants_help(['--help'])
+    assert wants_help(['-h', '--ros-args'])
+    assert not wants_help(['--ros-args', '-p', 'x:=1', '--help'])
+
+
+SPECS = (
+    ParamSpec('gain', 2.0, 'a gain', 0.0, 10.0),
+    ParamSpec('count', 3, 'a count', 1, 5),
+    ParamSpec('name', 'a', 'a choice', choices=('a', 'b')),
+    ParamSpec('fixed', 1.0, 'fixed at start', read_only=True),
+    ParamSpec('values', [], 'a list', 0.0, None),
+)
+
+
+def test_schema_declares_ranges_and_guards_changes(context):
+    node = Node('schema_test', context=context,
+                parameter_overrides=[Parameter('ns.values', value=[1, 2])])
+    try:
+        params = NodeParameters(node)
+        values = params.declare(SPECS, 'ns.')
+        params.install()
+        assert values['values'] == [1.0, 2.0]
+        described = node.describe_parameter('ns.gain')
+        assert described.description == 'a gain'
+        assert described.floating_point_range[0].to_value == 10.0
+        assert node.describe_parameter('ns.count').integer_range[0].from_value == 1
+        assert node.describe_parameter('ns.fixed').read_only
+
+        def refused(name, value):
+            result = node.set_parameters([Parameter(name, value=value)])[0]
+            return None if result.successful else result.reason
+        assert refused('ns.gain', 11.0) and refused('ns.gain', -1.0)
+        assert 'one of' in refused('ns.name', 'c')
+        assert 'read-only' in refused('ns.fixed', 2.0)
+        assert 'below' in refused('ns.values', [1.0, -1.0])
+        assert refused('ns.count', 9)
+        assert params['ns.gain'] == 2.0
+        assert refused('ns.gain', 4) is None
+        assert node.get_parameter('ns.gain').value == 4.0 and params['ns.gain'] == 4.0
+        assert refused('ns.values', []) is None and params['ns.values'] == []
+    finally:
+        node.destroy_node()
+
+
+def test_a_whole_request_check_can_refuse(context):
+    node = Node('check_test', context=context)
+    try:
+        params = NodeParameters(node)
+        params.declare(SPECS[:1])
+
+        def check(changes):
+            if changes.get('gain') == 3.0:
+                raise ParameterError('three is unlucky')
+        params.add_check(check)
+        seen = []
+        params.add_listener(seen.append)
+        params.install()
+        result = node.set_parameters([Parameter('gain', value=3.0)])[0]
+        assert not result.successful and result.reason == 'three is unlucky'
+        assert node.set_parameters([Parameter('gain', value=5.0)])[0].successful
+        assert seen == [{'gain': 5.0}]
+    finally:
+        node.destroy_node()
+
+
+def plant(context, mode='lockstep', **overrides):
+    return PlantSimulator(context=context, parameter_overrides=[
+        Parameter('mode', value=mode), *(Parameter(k, value=v) for k, v in overrides.items())])
+
+
+def test_custom_disturbance_is_built_from_the_lists(context):
+    node = plant(context, **{
+        'case': 'custom',
+        'disturbance.phi.amplitudes': [20.0, 25.0], 'disturbance.phi.frequencies': [0.5, 1.0],
+        'disturbance.ell.amplitudes': [20.0, 25.0], 'disturbance.ell.frequencies': [0.5, 1.0],
+        'disturbance.ell.constant': 1.5})
+    try:
+        paper = disturbance_case('disturbed')
+        for t in (0.0, 0.1234, 1.7):
+            d1, d2 = node.plant.disturbance(t)
+            assert d1 == pytest.approx(paper(t)[0]) and d2 == pytest.approx(paper(t)[1] + 1.5)
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize('overrides, fragment', [
+    ({'x0': [3.0, 0.0, -1.0, 0.0]}, 'ell'),
+    ({'x0': [3.0, 0.0, 1.0]}, 'x0 must have 4'),
+    ({'case': 'custom', 'disturbance.phi.amplitudes': [1.0]}, 'differ in length'),
+    ({'arm.mass': 0.0}, 'arm.mass'),
+    ({'case': 'windy'}, 'one of'),
+])
+def test_invalid_start_parameters_stop_the_node(context, overrides, fragment):
+    with pytest.raises(ParameterError, match=fragment):
+        plant(context, **overrides)
+
+
+def test_generator_and_controller_refuse_bad_start_values(context):
+    with pytest.raises(ParameterError, match='length reference'):
+        TrajectoryGenerator(context=context, parameter_overrides=[
+            Parameter('ell.amplitude', value=2.0)])
+    with pytest.raises(ParameterError):
+        ControllerNode(context=context, parameter_overrides=[
+            Parameter('mode', value='lockstep'), Parameter('debc.q11', value=-1.0)])

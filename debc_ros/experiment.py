@@ -51,13 +51,13 @@ from debc_ros.core.simulator import simulate
 __all__ = ['ExperimentError', 'main', 'run_case', 'run_compare']
 
 COMPARE_ORDER = ('debc', 'adaptive', 'smc', 'computed_torque')
-PLANT_STATE_NAMES = {0: 'waiting', 1: 'running', 2: 'command timeout', 3: 'stopped (fault)'}
-STOPPED = 3
+STOPPED, FINISHED = 3, 4
 # The publishers the recorder must have matched before the plant may start: /reference and the
 # controller's /controller/commands, /controller/diagnostics and /controller/loop_stats.
 EARLY_PUBLISHERS = 4
 STARTUP_TIMEOUT = 30.0   # s of wall clock for discovery and start-up
 STOP_TIMEOUT = 10.0      # s of wall clock a node gets to exit after SIGINT
+RECORDER_CATCH_UP = 120.0  # s of wall clock the recorder may take to write what it was sent
 
 
 class ExperimentError(RuntimeError):
@@ -162,6 +162,10 @@ class Monitor:
         self.node.create_subscription(JointState, '/joint_states', self._on_state, 100)
         self.node.create_subscription(Float64MultiArray, '/plant_simulator/status',
                                       self._on_status, 10)
+        self.recorded = -1
+        self.recorded_changed = time.monotonic()
+        self.node.create_subscription(Float64MultiArray, '/recorder/status',
+                                      self._on_recorder, 10)
 
     def _on_state(self, msg) -> None:
         self.samples += 1
@@ -172,8 +176,19 @@ class Monitor:
         if 'state' in labels:
             self.plant_state = int(msg.data[msg.layout.data_offset + labels.index('state')])
 
+    def _on_recorder(self, msg) -> None:
+        labels = msg.layout.dim[0].label.split(',') if msg.layout.dim else []
+        if 'received' in labels:
+            value = int(msg.data[msg.layout.data_offset + labels.index('received')])
+            if value != self.recorded:
+                self.recorded, self.recorded_changed = value, time.monotonic()
+
+    def recorder_idle(self, seconds: float) -> bool:
+        return self.recorded >= 0 and time.monotonic() - self.recorded_changed > seconds
+
     def reset(self) -> None:
         self.latest_stamp, self.samples, self.plant_state = -1.0, 0, None
+        self.recorded, self.recorded_changed = -1, time.monotonic()
 
     def spin(self, seconds: float) -> None:
         deadline = time.monotonic() + seconds
@@ -239,13 +254,19 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
         monitor.wait_for(lambda: 'expected publishers matched' in recorder.log_text(),
                          STARTUP_TIMEOUT, 'the recorder to match the controller', procs)
         # Recorder, controller and this monitor: the plant starts once all three listen.
-        # The plant is the clock: it never runs on simulated time itself.
+        # The plant is the clock: it never runs on simulated time itself. In lockstep it stops
+        # one step after the duration (the last state's input is the next state's effort) and
+        # reports finished once the recorder has acknowledged every state; a generous command
+        # timeout keeps a loaded machine from tripping the watchdog, which would break
+        # determinism.
+        plant_params = {'mode': mode, 'rate': rate, 'case': case, 'wait_for_subscribers': 3}
+        if lockstep:
+            plant_params.update(end_time=duration + 1.0 / rate, command_timeout=5.0)
         procs.append(_start('plant_simulator', 'debc_ros.nodes.plant_simulator', [],
-                            {'mode': mode, 'rate': rate, 'case': case,
-                             'wait_for_subscribers': 3}, out_dir))
+                            plant_params, out_dir))
         started = time.monotonic()
         limit = STARTUP_TIMEOUT + (duration * 5.0 if lockstep else duration * 2.0)
-        while monitor.latest_stamp < duration:
+        while monitor.plant_state != FINISHED and (lockstep or monitor.latest_stamp < duration):
             monitor.spin(0.1)
             if monitor.plant_state == STOPPED:
                 note = 'the plant stopped on a model fault (see plant_simulator.log)'
@@ -260,6 +281,11 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
             if monitor.latest_stamp >= 0:
                 progress.update(label, monitor.latest_stamp, duration, time.monotonic() - started)
         wall = time.monotonic() - started
+        if not lockstep:
+            procs[-1].stop()
+        # Publishers must stay up until the recorder has taken everything they sent.
+        monitor.wait_for(lambda: monitor.recorder_idle(1.0), RECORDER_CATCH_UP,
+                         'the recorder to catch up', [recorder])
     finally:
         for p in reversed(procs):
             if p.name != 'recorder':

@@ -56,6 +56,7 @@ from debc_ros.nodes.conversions import (command_from_msg, CommandLengthError,
                                         ns_to_time, stamped_array_msg)
 from debc_ros.nodes.runtime import aligned_start_ns, run, wall_clock
 from debc_ros.nodes.schema import COMMON_PARAMETERS, describe, NodeParameters, usage
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -67,10 +68,11 @@ __all__ = ['PLANT_PARAMETERS', 'PlantSimulator', 'SAFE_INPUT', 'STATUS_LABELS',
 # Zero current: the actuators exert no torque or force; the arm is left to gravity and springs.
 SAFE_INPUT = (0.0, 0.0)
 
-WAITING, RUNNING, COMMAND_TIMEOUT, STOPPED = 0, 1, 2, 3
+WAITING, RUNNING, COMMAND_TIMEOUT, STOPPED, FINISHED = 0, 1, 2, 3, 4
 STATE_NAMES = {WAITING: 'waiting for the first command', RUNNING: 'running',
                COMMAND_TIMEOUT: 'command timeout, safe input applied',
-               STOPPED: 'stopped after a plant state error'}
+               STOPPED: 'stopped after a plant state error',
+               FINISHED: 'finished at end_time, every state acknowledged'}
 STATUS_LABELS = ('state', 'commands', 'rejected_nonfinite', 'rejected_length', 'watchdog_trips',
                  'steps', 'late_ticks', 'missed_steps', 'held_commands')
 DISTURBANCE_LABELS = ('w_phi', 'w_ell')
@@ -102,7 +104,21 @@ PLANT_PARAMETERS = (
               read_only=True),
     ParamSpec('clock_every', 10, 'lockstep: publish /clock every this many steps (and with x_0)',
               1, 100000, read_only=True),
+    ParamSpec('wait_for_subscribers', 0,
+              'publish nothing until /joint_states has this many subscribers, so that a '
+              'recorder started first misses no state', 0, 1000, read_only=True),
+    ParamSpec('ack_every', 0,
+              'lockstep: every this many steps, wait until every subscriber has acknowledged '
+              'the states sent, so a slow subscriber (a recorder) loses nothing; 0: never',
+              0, 100000, read_only=True),
+    ParamSpec('end_time', 0.0,
+              'lockstep: stop advancing at this plant time (s), wait for every acknowledgement '
+              'and report state 4 (finished); 0: run until stopped', 0.0, 1.0e9, read_only=True),
 )
+
+# Lockstep: the longest wait (s) for subscribers to acknowledge states, during and at the end.
+ACK_TIMEOUT = 5.0
+FINISH_ACK_TIMEOUT = 30.0
 
 
 def _arm_specs() -> tuple[ParamSpec, ...]:
@@ -156,6 +172,14 @@ class PlantSimulator(Node):
 
     def __init__(self, **node_options) -> None:
         super().__init__('plant_simulator', **node_options)
+        try:
+            self._setup()
+        except BaseException:
+            # A node left half-built would keep its name and services in the graph.
+            self.destroy_node()
+            raise
+
+    def _setup(self) -> None:
         self.params = NodeParameters(self)
         p = self.params.declare(COMMON_PARAMETERS + PLANT_PARAMETERS)
         arm = self.params.declare(ARM_PARAMETERS, 'arm.')
@@ -238,7 +262,7 @@ class PlantSimulator(Node):
         self._latest = u
         self._fresh = True
         self._last_command = time.monotonic()
-        if self._state == STOPPED:
+        if self._state in (STOPPED, FINISHED):
             return
         if self._state != RUNNING:
             self._set_state(RUNNING)
@@ -308,12 +332,44 @@ class PlantSimulator(Node):
 
     def _advance(self, u: tuple[float, float]) -> None:
         """Lockstep: one step with u, publish the new state, wait for its command."""
+        end = self.params['end_time']
+        if end > 0.0 and self._k * self.dt >= end - 0.5 * self.dt:
+            self._finish()
+            return
         x, t, stamp = self.plant.x, self.plant.t, self._stamp_ns
         if self._integrate(u):
             self._stamp_ns += self.period_ns
             self._publish_state()
             self._waiting_since = time.monotonic()
             self._publish_disturbance(x, u, t, stamp)
+            every = self.params['ack_every']
+            if every and self._k % every == 0:
+                self._wait_for_acks()
+
+    def _wait_for_acks(self, seconds: float = 0.0) -> bool:
+        """Block until the states sent so far are acknowledged (reliable subscribers only)."""
+        seconds = seconds or ACK_TIMEOUT
+        timeout = Duration(seconds=seconds)
+        acked = self._js_pub.wait_for_all_acked(timeout)
+        if self._dist_pub is not None:
+            acked = self._dist_pub.wait_for_all_acked(timeout) and acked
+        if not acked:
+            self.get_logger().warning(f'states not acknowledged within {seconds:g} s',
+                                      throttle_duration_sec=1.0)
+        return acked
+
+    def _finish(self) -> None:
+        """Lockstep at end_time: no more steps; report once every state is acknowledged."""
+        if self._state == FINISHED:
+            return
+        self._stop_pacing()
+        self._wait_for_acks(FINISH_ACK_TIMEOUT)
+        self._set_state(FINISHED)
+        self.get_logger().info(f'finished at t={self._k * self.dt:.6f} s after '
+                               f'{self._counts["steps"]} steps')
+
+    def _subscribers_ready(self) -> bool:
+        return self._js_pub.get_subscription_count() >= self.params['wait_for_subscribers']
 
     def _on_tick(self) -> None:
         """Realtime: integrate every period that ended since the last tick, then latch."""
@@ -329,6 +385,8 @@ class PlantSimulator(Node):
             self._stamp_ns += (due - MAX_CATCHUP) * self.period_ns
             due = MAX_CATCHUP
         hold = self.params['wait_for_first_command']
+        if self._state == WAITING and not self._subscribers_ready():
+            return
         for _ in range(due):
             if not (hold and self._state == WAITING) and not self._integrate(self._latched):
                 return
@@ -340,7 +398,8 @@ class PlantSimulator(Node):
     def _housekeeping(self) -> None:
         """Lockstep: re-send x_0 until the first command; trip the watchdog when one is late."""
         if self._state == WAITING:
-            self._publish_state()
+            if self._subscribers_ready():
+                self._publish_state()
         elif self._state == RUNNING and \
                 time.monotonic() - self._waiting_since > self.params['command_timeout']:
             self._set_state(COMMAND_TIMEOUT)

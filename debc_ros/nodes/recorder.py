@@ -57,6 +57,7 @@ from rclpy.qos import (
 from rclpy.signals import SignalHandlerOptions
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability
 from rosbags.interfaces import QosTime
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 __all__ = ['Recorder', 'StopFlag', 'main', 'message_class', 'qos_from_profile',
            'split_ros_args']
@@ -134,6 +135,9 @@ class StopFlag:
         return self.signal is not None
 
 
+# s of steady time between two ~/status messages.
+STATUS_PERIOD = 0.25
+
 @dataclass
 class _Topic:
     """Per-topic recording state."""
@@ -192,9 +196,23 @@ class Recorder(Node):
                           clock=steady)
         self.create_timer(float(self.get_parameter('discovery_period').value), self._on_discover,
                           clock=steady)
+        # ~/status: messages written so far, in total and per topic, so that whoever stops a run
+        # can wait until the recorder has caught up with the publishers.
+        self._status_pub = self.create_publisher(Float64MultiArray, '~/status', 10)
+        self.create_timer(STATUS_PERIOD, self._publish_status, clock=steady)
         self.get_logger().info(
             f'recording to {self.output}: {", ".join(self._topics_wanted)}'
             + (f' (waiting for {self._wait_for} publishers)' if self._wait_for > 0 else ''))
+
+    def _publish_status(self) -> None:
+        names = ['received', *self._topics]
+        values = [float(self.received), *(float(t.count) for t in self._topics.values())]
+        msg = Float64MultiArray()
+        msg.layout.dim = [MultiArrayDimension(label=','.join(names), size=len(values),
+                                              stride=len(values))]
+        msg.layout.data_offset = 1
+        msg.data = [self._now().nanoseconds / 1e9, *values]
+        self._status_pub.publish(msg)
 
     def _declare(self, name: str, default: Any, description: str) -> None:
         self.declare_parameter(name, default, ParameterDescriptor(

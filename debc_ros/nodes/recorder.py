@@ -138,6 +138,7 @@ class StopFlag:
 # s of steady time between two ~/status messages.
 STATUS_PERIOD = 0.25
 
+
 @dataclass
 class _Topic:
     """Per-topic recording state."""

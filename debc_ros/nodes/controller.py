@@ -147,6 +147,14 @@ class ControllerNode(Node):
 
     def __init__(self, **node_options) -> None:
         super().__init__('controller', **node_options)
+        try:
+            self._setup()
+        except BaseException:
+            # A node left half-built would keep its name and services in the graph.
+            self.destroy_node()
+            raise
+
+    def _setup(self) -> None:
         self.params = NodeParameters(self)
         p = self.params.declare(COMMON_PARAMETERS + CONTROLLER_PARAMETERS)
         for name, cls in REGISTRY.items():

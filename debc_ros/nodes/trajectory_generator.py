@@ -100,6 +100,14 @@ class TrajectoryGenerator(Node):
 
     def __init__(self, **node_options) -> None:
         super().__init__('trajectory_generator', **node_options)
+        try:
+            self._setup()
+        except BaseException:
+            # A node left half-built would keep its name and services in the graph.
+            self.destroy_node()
+            raise
+
+    def _setup(self) -> None:
         self.params = NodeParameters(self)
         p = self.params.declare(COMMON_PARAMETERS + GENERATOR_PARAMETERS)
         for joint, specs in JOINT_PARAMETERS.items():

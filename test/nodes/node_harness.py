@@ -245,7 +245,9 @@ class LockstepRun:
 
     The plant re-sends x_0 until the first command, and the generator starts last, once the
     probe's subscriptions matched the controller's publishers, so the probe sees every state and
-    every command (the graph alone shows a publisher before DDS has matched it).
+    every command (the graph alone shows a publisher before DDS has matched it). Discovery of a
+    new participant takes up to about 3 s with Fast DDS here, so the plant and the controller
+    start together.
     """
 
     def __init__(self, nodes, probe, controller_type: str, case: str = 'disturbed',
@@ -254,17 +256,20 @@ class LockstepRun:
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64MultiArray
         self.probe = probe
+        self.phases = [('start', time.monotonic())]
         self.states = probe.subscribe('/joint_states', JointState)
         self.commands = probe.subscribe('/controller/commands', Float64MultiArray)
         self.diagnostics = probe.subscribe('/controller/diagnostics', Float64MultiArray)
         self.status = probe.subscribe('/plant_simulator/status', Float64MultiArray)
         self.plant = nodes('plant_simulator', mode='lockstep', case=case, rate=RATE)
-        wait_until(lambda: len(self.states) > 0, DISCOVERY_TIMEOUT, 'x_0 from the plant')
         self.controller = nodes('controller', mode='lockstep', rate=RATE,
                                 controller_type=controller_type, **controller_params)
+        wait_until(lambda: len(self.states) > 0, DISCOVERY_TIMEOUT, 'x_0 from the plant')
+        self.phases.append(('x_0 received', time.monotonic()))
         probe.wait_matched(self.commands)
         probe.wait_matched(self.diagnostics)
         probe.wait_for_subscriber('/reference')
+        self.phases.append(('controller matched', time.monotonic()))
         self.generator = nodes('trajectory_generator', mode='lockstep', rate=RATE)
         self.processes = (self.controller, self.generator, self.plant)
 
@@ -281,6 +286,10 @@ class LockstepRun:
     def wait_for_time(self, t: float) -> None:
         wait_until(lambda: self.stopped() or self.time() >= t - 1e-9, RUN_TIMEOUT,
                    f't = {t} s in /joint_states', poll=0.02)
+        self.phases.append((f't = {t} s', time.monotonic()))
+        start = self.phases[0][1]
+        print('lockstep run:', ', '.join(f'{name} at {at - start:.2f} s'
+                                         for name, at in self.phases[1:]))
 
     def stop(self, signum: int = signal.SIGINT) -> None:
         """Signal all three; each must exit with status 0."""

@@ -57,6 +57,9 @@ STOPPED, FINISHED = 3, 4
 EARLY_PUBLISHERS = 4
 STARTUP_TIMEOUT = 30.0   # s of wall clock for discovery and start-up
 STOP_TIMEOUT = 10.0      # s of wall clock a node gets to exit after SIGINT
+# Lockstep: states the plant may run ahead of the recorder; well below the topics' keep-last
+# depth (1000), so a recorder that falls behind slows the run instead of losing messages.
+RECORDER_LAG = 300
 RECORDER_CATCH_UP = 120.0  # s of wall clock the recorder may take to write what it was sent
 
 
@@ -261,7 +264,8 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
         # determinism.
         plant_params = {'mode': mode, 'rate': rate, 'case': case, 'wait_for_subscribers': 3}
         if lockstep:
-            plant_params.update(end_time=duration + 1.0 / rate, command_timeout=5.0)
+            plant_params.update(end_time=duration + 1.0 / rate, command_timeout=5.0,
+                                recorder_lag=RECORDER_LAG)
         procs.append(_start('plant_simulator', 'debc_ros.nodes.plant_simulator', [],
                             plant_params, out_dir))
         started = time.monotonic()

@@ -111,6 +111,10 @@ PLANT_PARAMETERS = (
               'lockstep: every this many steps, wait until every subscriber has acknowledged '
               'the states sent, so a slow subscriber (a recorder) loses nothing; 0: never',
               0, 100000, read_only=True),
+    ParamSpec('recorder_lag', 0,
+              'lockstep: never run more than this many states ahead of what /recorder/status '
+              'says the recorder wrote, so that it can drop nothing; 0: do not wait',
+              0, 1000000, read_only=True),
     ParamSpec('end_time', 0.0,
               'lockstep: stop advancing at this plant time (s), wait for every acknowledgement '
               'and report state 4 (finished); 0: run until stopped', 0.0, 1.0e9, read_only=True),
@@ -223,10 +227,15 @@ class PlantSimulator(Node):
         self._status_pub = self.create_publisher(Float64MultiArray, '~/status', 10)
         self._clock_pub = self.create_publisher(Clock, '/clock', 10) if self.lockstep else None
         self._clock_msg = Clock()
+        # Realtime only ever applies the newest command; lockstep must see every one.
         self.create_subscription(Float64MultiArray, '/controller/commands', self._on_command,
-                                 DEPTH)
+                                 DEPTH if self.lockstep else 10)
         self.wall = wall_clock()
         self.create_timer(1.0 / p['status_rate'], self._publish_status, clock=self.wall)
+        self._pending = None           # lockstep: a command waiting for the recorder
+        self._recorded = 0             # /joint_states messages the recorder reports written
+        if self.lockstep and p['recorder_lag'] > 0:
+            self.create_subscription(Float64MultiArray, '/recorder/status', self._on_recorder, 10)
 
         if self.lockstep:
             self.create_timer(min(RESEND_PERIOD, p['command_timeout'] / 4.0), self._housekeeping,
@@ -268,7 +277,28 @@ class PlantSimulator(Node):
             self._set_state(RUNNING)
         if self.lockstep:
             self._stop_pacing()
-            self._advance(u)
+            self._pending = u
+            self._advance_pending()
+
+    def _recorder_ready(self) -> bool:
+        lag = self.params['recorder_lag']
+        return lag <= 0 or self._counts['steps'] - self._recorded < lag
+
+    def _advance_pending(self) -> None:
+        """Lockstep: apply the pending command unless the recorder is too far behind."""
+        if self._pending is None:
+            return
+        if not self._recorder_ready():
+            self._waiting_since = time.monotonic()
+            return
+        u, self._pending = self._pending, None
+        self._advance(u)
+
+    def _on_recorder(self, msg: Float64MultiArray) -> None:
+        names = msg.layout.dim[0].label.split(',') if msg.layout.dim else []
+        if '/joint_states' in names:
+            self._recorded = int(msg.data[msg.layout.data_offset + names.index('/joint_states')])
+            self._advance_pending()
 
     def _set_state(self, state: int) -> None:
         previous, self._state = self._state, state
@@ -400,7 +430,7 @@ class PlantSimulator(Node):
         if self._state == WAITING:
             if self._subscribers_ready():
                 self._publish_state()
-        elif self._state == RUNNING and \
+        elif self._state == RUNNING and self._pending is None and \
                 time.monotonic() - self._waiting_since > self.params['command_timeout']:
             self._set_state(COMMAND_TIMEOUT)
             self._pace_timer = self.create_timer(self.dt, self._pace, clock=self.wall)

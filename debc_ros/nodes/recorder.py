@@ -136,7 +136,7 @@ class StopFlag:
 
 
 # s of steady time between two ~/status messages.
-STATUS_PERIOD = 0.25
+STATUS_PERIOD = 0.05
 
 
 @dataclass

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""ROS 2 wrappers of the core: one module per executable, plus message and parameter helpers.
+"""
+ROS 2 wrappers of the core: one module per executable, plus message and parameter helpers.
 
 The nodes only convert messages and call :mod:`debc_ros.core`; every topic, unit and layout is
 specified in docs/interfaces.md and every node parameter in docs/nodes.md.

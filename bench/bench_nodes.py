@@ -200,11 +200,13 @@ class Observer:
             lambda m: self.status.append((time.monotonic(), stamped_from_msg(m).as_dict())),
             100)
 
-    def spin_until(self, predicate, timeout: float, what: str) -> None:
+    def spin_until(self, predicate, timeout: float, what: str, logs=()) -> None:
         end = time.monotonic() + timeout
         _spin_loop(self.executor, lambda: predicate() or time.monotonic() > end)
         if not predicate():
-            raise RuntimeError(f'timed out waiting for {what}')
+            tails = '\n'.join(f'--- {log.name}\n' + '\n'.join(
+                log.read_text(errors='replace').splitlines()[-15:]) for log in logs)
+            raise RuntimeError(f'timed out waiting for {what}\n{tails}')
 
     def spin_for(self, seconds: float) -> None:
         end = time.monotonic() + seconds
@@ -229,7 +231,7 @@ def run_lockstep(observer: Observer, executor: str, log_dir: Path, window: float
     try:
         observer.status.clear()
         observer.spin_until(lambda: observer.running() and observer.steps()[1] > 1000, 60.0,
-                            'the lockstep loop')
+                            'the lockstep loop', [p.log for p in procs])
         observer.status.clear()
         observer.spin_until(lambda: bool(observer.status), 5.0, 'a status of this plant')
         t0, s0 = observer.steps()
@@ -257,7 +259,7 @@ def run_realtime(observer: Observer, executor: str, log_dir: Path, duration: flo
     try:
         observer.status.clear()
         observer.spin_until(lambda: observer.running() and observer.steps()[1] > 2000, 60.0,
-                            'the realtime loop')
+                            'the realtime loop', [p.log for p in procs])
         everyone = procs + ([recorder] if recorder else [])
         observer.status.clear()
         observer.spin_until(lambda: bool(observer.status), 5.0, 'a status of this plant')
@@ -280,6 +282,8 @@ def run_realtime(observer: Observer, executor: str, log_dir: Path, duration: flo
               'plant_missed_steps': status['missed_steps'] - first['missed_steps'],
               'plant_held_command_share': (status['held_commands'] - first['held_commands'])
               / steps,
+              'plant_watchdog_trips': status['watchdog_trips'] - first['watchdog_trips'],
+              'plant_state_at_end': status['state'],
               'exit_codes': codes}
     if with_recorder:
         stats = read_run(bag, required=('/controller/loop_stats',)).loop_stats
@@ -296,6 +300,16 @@ def run_realtime(observer: Observer, executor: str, log_dir: Path, duration: flo
             'stale_state_share': float((stale[-1] - stale[0]) / max(1, keep.sum())),
         })
     return result
+
+
+def guarded(run, *args) -> dict:
+    """Run one measurement; a loop that never runs is a result too, not a crash."""
+    try:
+        return run(*args)
+    except RuntimeError as error:
+        first, _, rest = str(error).partition('\n')
+        return {'failed': first, 'logs': rest.splitlines()[-12:],
+                'realtime_priority': args[-2] if run is run_realtime else None}
 
 
 def main(argv=None) -> int:
@@ -326,15 +340,16 @@ def main(argv=None) -> int:
             for executor in args.executors.split(','):
                 log_dir = Path(tmp)
                 pp = run_ping_pong(executor, log_dir)
-                lockstep = run_lockstep(observer, executor, log_dir, args.lockstep_window)
-                lockstep['share_of_ping_pong'] = round(lockstep['steps_per_s'] / pp, 3) \
-                    if pp else None
+                lockstep = guarded(run_lockstep, observer, executor, log_dir,
+                                   args.lockstep_window)
+                if pp and 'steps_per_s' in lockstep:
+                    lockstep['share_of_ping_pong'] = round(lockstep['steps_per_s'] / pp, 3)
                 results['executors'][executor] = {
                     'ping_pong_round_trips_per_s': round(pp, 1),
                     'lockstep': lockstep,
-                    'realtime': [run_realtime(observer, executor, log_dir,
-                                              args.realtime_duration, with_recorder,
-                                              int(priority), args.node_param)
+                    'realtime': [guarded(run_realtime, observer, executor, log_dir,
+                                         args.realtime_duration, with_recorder,
+                                         int(priority), args.node_param)
                                  for priority in args.priorities.split(',')],
                 }
     finally:

@@ -24,6 +24,7 @@ cannot start (an invalid parameter) exits with status 2.
 
 from __future__ import annotations
 
+import gc
 import os
 import signal
 import sys
@@ -170,6 +171,10 @@ def run(node_class: Callable[[], Node], help_text: str, args: Sequence[str] | No
         node = node_class()
         executor = make_executor(node.get_parameter('executor').value)
         executor.add_node(node)
+        # Everything built so far (numpy, scipy, rclpy, the node) lives as long as the process:
+        # keep the collector from walking it again, which costs tens of ms at a 1 kHz rate.
+        gc.collect()
+        gc.freeze()
         priority = node.get_parameter('realtime_priority').value
         if priority and node.get_parameter('mode').value == 'realtime':
             error = set_realtime_priority(priority)

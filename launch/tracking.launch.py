@@ -46,10 +46,17 @@ def _nodes(context):
     lockstep = mode == 'lockstep'
     config = os.path.join(get_package_share_directory(PACKAGE), 'config')
     simulated = {'use_sim_time': lockstep}
+    plant = {'mode': mode}
+    if lockstep:
+        # A late command on a loaded machine must not trip the watchdog (determinism), and
+        # with a recorder the plant starts once both listen and never outruns the recorder.
+        plant['command_timeout'] = 5.0
+        if bag:
+            plant.update(wait_for_subscribers=2, recorder_lag=300)
     actions = [
         Node(package=PACKAGE, executable='plant_simulator', name='plant_simulator',
              output='screen',
-             parameters=[os.path.join(config, f'plant_{case}.yaml'), {'mode': mode}]),
+             parameters=[os.path.join(config, f'plant_{case}.yaml'), plant]),
         Node(package=PACKAGE, executable='trajectory_generator', name='trajectory_generator',
              output='screen',
              parameters=[os.path.join(config, 'trajectory.yaml'), {'mode': mode}, simulated]),

@@ -261,7 +261,10 @@ class LockstepRun:
         self.commands = probe.subscribe('/controller/commands', Float64MultiArray)
         self.diagnostics = probe.subscribe('/controller/diagnostics', Float64MultiArray)
         self.status = probe.subscribe('/plant_simulator/status', Float64MultiArray)
-        self.plant = nodes('plant_simulator', mode='lockstep', case=case, rate=RATE)
+        # A generous watchdog: on a loaded machine a late command must not count as a dead
+        # controller, or the run would stop being deterministic.
+        self.plant = nodes('plant_simulator', mode='lockstep', case=case, rate=RATE,
+                           command_timeout=5.0)
         self.controller = nodes('controller', mode='lockstep', rate=RATE,
                                 controller_type=controller_type, **controller_params)
         wait_until(lambda: len(self.states) > 0, DISCOVERY_TIMEOUT, 'x_0 from the plant')

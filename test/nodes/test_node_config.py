@@ -31,24 +31,13 @@ from debc_ros.core.controllers import make_controller, REGISTRY
 from debc_ros.core.model import ArmParameters
 from debc_ros.nodes import controller, plant_simulator, trajectory_generator
 from debc_ros.nodes.trajectory_generator import reference_from_values
+import node_harness as harness
 import pytest
 from rclpy.parameter import parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 import yaml
 
 
-def _harness():
-    """Load node_harness.py from this directory once (test directories are not packages)."""
-    if 'node_harness' not in sys.modules:
-        spec = importlib.util.spec_from_file_location(
-            'node_harness', Path(__file__).with_name('node_harness.py'))
-        module = importlib.util.module_from_spec(spec)
-        sys.modules['node_harness'] = module
-        spec.loader.exec_module(module)
-    return sys.modules['node_harness']
-
-
-harness = _harness()
 nodes, probe = harness.nodes, harness.probe
 
 ROOT = harness.ROOT

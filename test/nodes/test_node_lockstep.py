@@ -20,32 +20,18 @@ In lockstep the plant advances one step per command computed from its latest sta
 and the tracking metrics must agree within 1 %, for every registered controller.
 """
 
-import importlib.util
 import math
-from pathlib import Path
 import signal
-import sys
 
 from debc_ros.core.controllers import REGISTRY
 from debc_ros.core.metrics import compute_metrics
 from debc_ros.core.reference import SinusoidReference
 from debc_ros.core.simulator import simulate
+import node_harness as harness
 import numpy as np
 import pytest
 
 
-def _harness():
-    """Load node_harness.py from this directory once (test directories are not packages)."""
-    if 'node_harness' not in sys.modules:
-        spec = importlib.util.spec_from_file_location(
-            'node_harness', Path(__file__).with_name('node_harness.py'))
-        module = importlib.util.module_from_spec(spec)
-        sys.modules['node_harness'] = module
-        spec.loader.exec_module(module)
-    return sys.modules['node_harness']
-
-
-harness = _harness()
 nodes, probe = harness.nodes, harness.probe
 
 pytestmark = pytest.mark.ros

@@ -21,32 +21,19 @@ publishing, and recover when valid commands return. Commands with NaN, infinitie
 length are counted and never applied.
 """
 
-import importlib.util
 import math
-from pathlib import Path
 import signal
 import sys
 import time
 
 from debc_ros.nodes.conversions import stamped_from_msg
 from debc_ros.nodes.plant_simulator import SAFE_INPUT
+import node_harness as harness
 import pytest
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 
-def _harness():
-    """Load node_harness.py from this directory once (test directories are not packages)."""
-    if 'node_harness' not in sys.modules:
-        spec = importlib.util.spec_from_file_location(
-            'node_harness', Path(__file__).with_name('node_harness.py'))
-        module = importlib.util.module_from_spec(spec)
-        sys.modules['node_harness'] = module
-        spec.loader.exec_module(module)
-    return sys.modules['node_harness']
-
-
-harness = _harness()
 nodes, probe, wait_until = harness.nodes, harness.probe, harness.wait_until
 
 pytestmark = pytest.mark.ros

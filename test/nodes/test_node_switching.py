@@ -22,33 +22,19 @@ taken from ``simulate`` of the new law on the same case. A law that started fres
 switch (no u_prev) would jump by the whole difference between the laws.
 """
 
-import importlib.util
-from pathlib import Path
 import signal
-import sys
 
 from debc_ros.core.controllers import make_controller, REGISTRY
 from debc_ros.core.reference import SinusoidReference
 from debc_ros.core.simulator import simulate
 from debc_ros.nodes.conversions import stamped_from_msg
+import node_harness as harness
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 
 
-def _harness():
-    """Load node_harness.py from this directory once (test directories are not packages)."""
-    if 'node_harness' not in sys.modules:
-        spec = importlib.util.spec_from_file_location(
-            'node_harness', Path(__file__).with_name('node_harness.py'))
-        module = importlib.util.module_from_spec(spec)
-        sys.modules['node_harness'] = module
-        spec.loader.exec_module(module)
-    return sys.modules['node_harness']
-
-
-harness = _harness()
 nodes, probe = harness.nodes, harness.probe
 
 pytestmark = pytest.mark.ros

@@ -14,10 +14,9 @@
 
 """The recorder as a process: no loss at 1 kHz, complete bags on SIGINT/SIGTERM, SIGKILL."""
 
-import importlib.util
-from pathlib import Path
 import signal
 
+import bag_processes as procs
 from debc_ros.bag import open_bag, read_run
 from debc_ros.bag.analyze import analyze
 from mcap.reader import make_reader
@@ -30,16 +29,6 @@ import yaml
 pytestmark = pytest.mark.ros
 
 
-def _helpers():
-    """Load bag_processes.py from this directory (test directories are not packages)."""
-    spec = importlib.util.spec_from_file_location(
-        'bag_processes', Path(__file__).with_name('bag_processes.py'))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-procs = _helpers()
 feed, recorder, wait_until = procs.feed, procs.recorder, procs.wait_until
 
 RUN = ['/joint_states', '/reference', '/controller/commands', '/controller/diagnostics',

@@ -14,12 +14,12 @@
 
 """Replay as a process: a bag played into the recorder comes back byte for byte, in order."""
 
-import importlib.util
 from pathlib import Path
 import signal
 import subprocess
 import sys
 
+import bag_processes as procs
 from debc_ros.bag import open_bag, read_run
 from debc_ros.bag.synthetic import write_synthetic_run
 import numpy as np
@@ -28,18 +28,6 @@ import pytest
 pytestmark = pytest.mark.ros
 
 TOPICS = ('/joint_states', '/reference', '/controller/commands', '/controller/diagnostics')
-
-
-def _helpers():
-    """Load bag_processes.py from this directory (test directories are not packages)."""
-    spec = importlib.util.spec_from_file_location(
-        'bag_processes', Path(__file__).with_name('bag_processes.py'))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-procs = _helpers()
 
 
 @pytest.fixture(autouse=True)

@@ -38,6 +38,7 @@ the configured rate and delay (0 in lockstep, 1 in realtime) and warns if the lo
 
 from __future__ import annotations
 
+import bisect
 from collections import deque
 import math
 import time
@@ -48,10 +49,9 @@ from debc_ros.core.reference import ReferenceSample
 from debc_ros.nodes.conversions import (command_msg, DEPTH, fill_stamped,
                                         reference_from_msg, sample_time, seconds_to_ns,
                                         stamped_array_msg, state_from_joint_state)
-from debc_ros.nodes.runtime import aligned_start_ns, run, wall_clock
+from debc_ros.nodes.runtime import aligned_start_ns, run, SetupNode, wall_clock
 from debc_ros.nodes.schema import (COMMON_PARAMETERS, describe, NodeParameters, parameter_file,
                                    usage)
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -142,17 +142,11 @@ def config_text() -> str:
     return parameter_file('controller', header, entries)
 
 
-class ControllerNode(Node):
+class ControllerNode(SetupNode):
     """Pairs states with references, runs the active law and reports its timing."""
 
     def __init__(self, **node_options) -> None:
         super().__init__('controller', **node_options)
-        try:
-            self._setup()
-        except BaseException:
-            # A node left half-built would keep its name and services in the graph.
-            self.destroy_node()
-            raise
 
     def _setup(self) -> None:
         self.params = NodeParameters(self)
@@ -248,9 +242,16 @@ class ControllerNode(Node):
             self.get_logger().warning(f'reference ignored: {error}', throttle_duration_sec=1.0)
             return
         stamp = seconds_to_ns(t)
-        if self._references and stamp <= self._references[-1][0]:
-            return
-        self._references.append((stamp, sample))
+        refs = self._references
+        if not refs or stamp > refs[-1][0] + self._tolerance_ns:
+            refs.append((stamp, sample))
+        elif self._last_stamp < 0 or stamp > self._last_stamp + self._tolerance_ns:
+            # A re-sent window (start-up) may bring samples that the first one lost while the
+            # endpoints were still matching: keep each instant once, in order.
+            stamps = [r[0] for r in refs]
+            i = bisect.bisect_left(stamps, stamp - self._tolerance_ns)
+            if i == len(stamps) or stamps[i] > stamp + self._tolerance_ns:
+                refs.insert(i, (stamp, sample))
         if self.lockstep:
             self._lockstep_sample()
 

@@ -205,3 +205,17 @@ def test_generator_and_controller_refuse_bad_start_values(context):
     with pytest.raises(ParameterError):
         ControllerNode(context=context, parameter_overrides=[
             Parameter('mode', value='lockstep'), Parameter('debc.q11', value=-1.0)])
+
+
+def test_controller_keeps_resent_references_it_missed(context):
+    """A window re-sent at start-up fills in the samples its first copy lost, each once."""
+    node = ControllerNode(context=context,
+                          parameter_overrides=[Parameter('mode', value='lockstep')])
+    try:
+        ref = SinusoidReference()
+        for k in [*range(20, 51), *range(0, 51), 60, 55]:
+            node._on_reference(conv.reference_msg(k / 1000, ref(k / 1000)))
+        stamps = [stamp for stamp, _ in node._references]
+        assert stamps == [k * 1_000_000 for k in [*range(51), 55, 60]]
+    finally:
+        node.destroy_node()

@@ -54,10 +54,9 @@ from debc_ros.core.params import ParameterError, ParamSpec
 from debc_ros.nodes.conversions import (command_from_msg, CommandLengthError,
                                         CommandValueError, DEPTH, fill_stamped, joint_state_msg,
                                         ns_to_time, stamped_array_msg)
-from debc_ros.nodes.runtime import aligned_start_ns, run, wall_clock
+from debc_ros.nodes.runtime import aligned_start_ns, run, SetupNode, wall_clock
 from debc_ros.nodes.schema import COMMON_PARAMETERS, describe, NodeParameters, usage
 from rclpy.duration import Duration
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -171,17 +170,11 @@ HELP = usage(
       + describe(AXIS_DISTURBANCE_PARAMETERS, 'disturbance.ell.'))])
 
 
-class PlantSimulator(Node):
+class PlantSimulator(SetupNode):
     """The arm, its disturbance and the command watchdog; all physics lives in ArmPlant."""
 
     def __init__(self, **node_options) -> None:
         super().__init__('plant_simulator', **node_options)
-        try:
-            self._setup()
-        except BaseException:
-            # A node left half-built would keep its name and services in the graph.
-            self.destroy_node()
-            raise
 
     def _setup(self) -> None:
         self.params = NodeParameters(self)

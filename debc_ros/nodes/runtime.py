@@ -39,12 +39,31 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-__all__ = ['EXIT_BAD_PARAMETER', 'StopFlag', 'aligned_start_ns', 'make_executor',
+__all__ = ['SetupNode', 'EXIT_BAD_PARAMETER', 'StopFlag', 'aligned_start_ns', 'make_executor',
            'run', 'set_realtime_priority', 'spin', 'wall_clock', 'wants_help']
 
 EXIT_BAD_PARAMETER = 2
 # Upper bound (s) of one EventsExecutor wait, so that shutdown is noticed.
 SPIN_TIMEOUT = 0.1
+
+
+class SetupNode(Node):
+    """
+    A node built by ``_setup``, destroyed again if that raises.
+
+    A node left half-built would keep its name and services in the graph.
+    """
+
+    def __init__(self, node_name: str, **node_options) -> None:
+        super().__init__(node_name, **node_options)
+        try:
+            self._setup()
+        except BaseException:
+            self.destroy_node()
+            raise
+
+    def _setup(self) -> None:
+        raise NotImplementedError
 
 
 def wants_help(argv: Sequence[str], flags: Sequence[str] = ('--help', '-h')) -> bool:

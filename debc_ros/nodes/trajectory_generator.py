@@ -39,9 +39,8 @@ from __future__ import annotations
 from debc_ros.core.params import ParameterError, ParamSpec
 from debc_ros.core.reference import JointSinusoid, SinusoidReference
 from debc_ros.nodes.conversions import DEPTH, reference_msg, sample_time, time_to_ns
-from debc_ros.nodes.runtime import aligned_start_ns, run, wall_clock
+from debc_ros.nodes.runtime import aligned_start_ns, run, SetupNode, wall_clock
 from debc_ros.nodes.schema import COMMON_PARAMETERS, describe, NodeParameters, usage
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
@@ -95,17 +94,11 @@ def reference_from_values(values: dict) -> SinusoidReference:
     return SinusoidReference(*joints)
 
 
-class TrajectoryGenerator(Node):
+class TrajectoryGenerator(SetupNode):
     """Samples the reference at the plant's instants and publishes them stamped."""
 
     def __init__(self, **node_options) -> None:
         super().__init__('trajectory_generator', **node_options)
-        try:
-            self._setup()
-        except BaseException:
-            # A node left half-built would keep its name and services in the graph.
-            self.destroy_node()
-            raise
 
     def _setup(self) -> None:
         self.params = NodeParameters(self)

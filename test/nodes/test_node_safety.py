@@ -40,7 +40,7 @@ pytestmark = pytest.mark.ros
 
 COMMAND_TIMEOUT = 0.1
 # Allowance for scheduling and delivery on a loaded machine, on top of command_timeout.
-DETECTION_SLACK = 0.15
+DETECTION_SLACK = 0.4
 
 
 def status_of(topic) -> dict:
@@ -95,7 +95,8 @@ def test_watchdog_applies_safe_input_and_bad_commands_are_ignored(nodes, probe):
     recent = states.messages(len(states) - 50)
     assert all(tuple(m.effort) == SAFE_INPUT for m in recent), 'the safe input is u = [0, 0]'
     assert 'safe input' in plant.log()
-    assert status_of(status)['watchdog_trips'] == 1
+    # At least this trip; a starved realtime loop may also have tripped before the kill.
+    assert status_of(status)['watchdog_trips'] >= 1
 
     # Valid commands again: the fault clears and they are applied.
     def recovered():

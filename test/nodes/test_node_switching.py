@@ -23,6 +23,7 @@ switch (no u_prev) would jump by the whole difference between the laws.
 """
 
 import signal
+import time
 
 from debc_ros.core.controllers import make_controller, REGISTRY
 from debc_ros.core.reference import SinusoidReference
@@ -40,6 +41,7 @@ nodes, probe = harness.nodes, harness.probe
 pytestmark = pytest.mark.ros
 
 SERVICE_TIMEOUT = 20.0
+ATTEMPT_TIMEOUT = 3.0
 
 # Refused requests: (parameter, value, a fragment of the reason).
 INVALID = [
@@ -62,14 +64,33 @@ def client_for(probe) -> AsyncParameterClient:
     return client
 
 
+def call(probe, request, what: str):
+    """
+    Send a parameter request, resending it if its response is lost.
+
+    With Fast DDS a service can answer before its response writer has matched a new client
+    ("failed to send response (timeout)"); these requests are idempotent, so sending again is
+    safe.
+    """
+    deadline = time.monotonic() + SERVICE_TIMEOUT
+    while True:
+        future = request()
+        attempt_end = min(deadline, time.monotonic() + ATTEMPT_TIMEOUT)
+        while not future.done() and time.monotonic() < attempt_end:
+            time.sleep(0.005)
+        if future.done():
+            return future.result()
+        if time.monotonic() >= deadline:
+            pytest.fail(f'timed out after {SERVICE_TIMEOUT:g} s waiting for {what}')
+
+
 def set_parameter(probe, client, name, value):
-    future = client.set_parameters([Parameter(name, value=value)])
-    return probe.wait_future(future, SERVICE_TIMEOUT, f'set {name}').results[0]
+    return call(probe, lambda: client.set_parameters([Parameter(name, value=value)]),
+                f'set {name}').results[0]
 
 
 def get_values(probe, client, names):
-    future = client.get_parameters(names)
-    values = probe.wait_future(future, SERVICE_TIMEOUT, 'get parameters').values
+    values = call(probe, lambda: client.get_parameters(names), 'get parameters').values
     return [parameter_value_to_python(v) for v in values]
 
 

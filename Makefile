@@ -15,10 +15,12 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	@$(PY) -m pip install --quiet --disable-pip-version-check -r requirements.txt
 	@$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
+	@# setup.cfg puts the executables in lib/debc_ros (the ros2 run layout); link them into bin.
+	@for exe in $(VENV)/lib/debc_ros/*; do ln -sf ../lib/debc_ros/$$(basename $$exe) $(VENV)/bin/; done
 	@touch $(STAMP)
 
 demo: $(STAMP)
-	@$(VENV)/bin/experiment --compare $(ARGS)
+	@$(PY) -m debc_ros.experiment --compare $(ARGS)
 
 test: $(STAMP)
 	@$(PY) -m pytest $(ARGS)

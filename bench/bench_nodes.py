@@ -31,7 +31,6 @@ Prints one JSON object. Runs on a private ROS_DOMAIN_ID, localhost only.
 """
 
 import argparse
-import fcntl
 import importlib.util
 import json
 import os
@@ -42,28 +41,11 @@ import sys
 import tempfile
 import time
 
+from common import claim_domain, cpu_seconds
+
 ROOT = Path(__file__).resolve().parents[1]
-TICK = os.sysconf('SC_CLK_TCK')
 RATE = 1000.0
 NODES = ('plant_simulator', 'trajectory_generator', 'controller')
-
-
-def claim_domain():
-    """Lock a ROS domain id the way the test suite does, so the two never share one."""
-    for domain in range(201, 1, -1):
-        handle = open(f'/tmp/debc_ros_test_domain_{domain}.lock', 'w')
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        return domain, handle
-    raise RuntimeError('no free ROS domain id')
-
-
-def cpu_seconds(pid: int) -> float:
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / TICK
 
 
 def percentile(values, q: float) -> float:

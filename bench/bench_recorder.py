@@ -22,7 +22,6 @@ the replay starts playing and when it has sent its last message. Also reports me
 """
 
 import argparse
-import fcntl
 import json
 import os
 from pathlib import Path
@@ -32,30 +31,12 @@ import sys
 import tempfile
 import time
 
+from common import claim_domain, cpu_seconds
 from debc_ros.bag.reader import open_bag
 from debc_ros.bag.synthetic import write_synthetic_run
 from debc_ros.bag.topics import RUN_TOPICS
 
 ROOT = Path(__file__).resolve().parents[1]
-TICK = os.sysconf('SC_CLK_TCK')
-
-
-def claim_domain() -> tuple[int, object]:
-    """Lock a ROS domain id the way the test suite does, so the two never share one."""
-    for domain in range(201, 1, -1):
-        handle = open(f'/tmp/debc_ros_test_domain_{domain}.lock', 'w')
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        return domain, handle
-    raise RuntimeError('no free ROS domain id')
-
-
-def cpu_seconds(pid: int) -> float:
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / TICK
 
 
 def wait_line(stream, marker: str, timeout: float) -> str:

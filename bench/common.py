@@ -1,0 +1,40 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""What the process benchmarks share: a private ROS domain and a process's CPU time."""
+
+import fcntl
+import os
+from pathlib import Path
+
+TICK = os.sysconf('SC_CLK_TCK')
+
+
+def claim_domain() -> tuple[int, object]:
+    """Lock a ROS domain id the way the test suite does, so the two never share one."""
+    for domain in range(201, 1, -1):
+        handle = open(f'/tmp/debc_ros_test_domain_{domain}.lock', 'w')
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        return domain, handle
+    raise RuntimeError('no free ROS domain id')
+
+
+def cpu_seconds(pid: int) -> float:
+    """Return user plus system CPU time (s) of a process, from /proc."""
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / TICK

@@ -25,7 +25,8 @@ fault. Nodes are stopped with SIGINT (the recorder last, so it flushes and close
 the bag is analysed with debc_ros.bag.analyze, next to the same run in the offline simulator.
 
 ``--compare`` runs every controller on the nominal and the disturbed case into
-``runs/<timestamp>/`` and writes report.md, metrics.json and summary.csv.
+``runs/<timestamp>/`` and writes report.md, metrics.json and summary.csv; ``--saturation``
+runs every law at stated current limits, with and without its anti-windup, the same way.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from __future__ import annotations
 import argparse
 from dataclasses import dataclass
 import datetime
+import math
 import os
 from pathlib import Path
 import signal
@@ -48,9 +50,12 @@ from debc_ros.bag.report import RunSummary, write_report
 from debc_ros.core.controllers import REGISTRY
 from debc_ros.core.disturbance import CASES
 from debc_ros.core.metrics import reacquisition_time
+from debc_ros.core.model import DEFAULT_EFFORT_LIMITS, PlantLimits, UNLIMITED
+from debc_ros.core.saturation import has_anti_windup, settled_from, time_at_limit
 from debc_ros.core.simulator import simulate
 
-__all__ = ['ExperimentError', 'main', 'run_case', 'run_compare']
+__all__ = ['ExperimentError', 'Saturation', 'main', 'run_case', 'run_compare',
+           'run_saturation']
 
 COMPARE_ORDER = tuple(REGISTRY)
 STOPPED, FINISHED = contract.PlantState.STOPPED, contract.PlantState.FINISHED
@@ -64,6 +69,7 @@ STARTUP_TIMEOUT = 30.0   # s of wall clock for discovery and start-up
 REACQUIRED_BOUND = (0.03, 0.04)
 STOP_TIMEOUT = 10.0      # s of wall clock a node gets to exit after SIGINT
 RECORDER_CATCH_UP = 120.0  # s of wall clock the recorder may take to write what it was sent
+DEFAULT_SATURATION = '{:g}:{:g}'.format(*DEFAULT_EFFORT_LIMITS)
 
 
 class ExperimentError(RuntimeError):
@@ -267,11 +273,12 @@ class Monitor:
         self._rclpy.try_shutdown(context=self.context)
 
 
-def _offline(controller: str, case: str, duration: float, rate: float,
-             mode: str) -> tuple[dict | None, str]:
+def _offline(controller: str, case: str, duration: float, rate: float, mode: str,
+             gains: dict | None = None,
+             limits: PlantLimits = UNLIMITED) -> tuple[dict | None, str]:
     """Repeat the run in the offline simulator: (metrics, '') or (None, its failure)."""
     result = simulate(controller, case, duration=duration, rate=rate,
-                      delay_steps=0 if mode == 'lockstep' else 1)
+                      delay_steps=0 if mode == 'lockstep' else 1, gains=gains, limits=limits)
     if result.failure is not None:
         return None, result.failure
     return (result.metrics.as_dict() if result.metrics is not None else None), ''
@@ -282,7 +289,8 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
              label: str = '', plant_params: dict | None = None,
              controller_params: dict | None = None,
              switches: Sequence[tuple[float, str]] = (), paper_model: bool = True,
-             outage: tuple[float, float] | None = None) -> RunSummary:
+             outage: tuple[float, float] | None = None,
+             saturation: Saturation | None = None) -> RunSummary:
     """
     Run one controller on one case into ``out_dir`` and analyse its bag.
 
@@ -292,7 +300,9 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
     paper_model: the plant has no end stops and no current limits, as the paper's model and the
     offline simulator's default; False keeps the plant's own limits. outage (T1, T2): SIGKILL
     the controller at plant time T1 and start it again at T2 (realtime); the summary gives the
-    time at which tracking was re-acquired.
+    time at which tracking was re-acquired. saturation: the plant's and the law's current
+    limits and the law's anti-windup switch; the default arm's end stops stay, and the offline
+    repetition runs with the same limits.
 
     plant_params and controller_params add node parameters (``arm.alpha_m``,
     ``disturbance.phi.amplitudes``, ``debc.preset``, ...); with them the run is not the
@@ -303,6 +313,11 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
     lockstep = mode == 'lockstep'
     common = {'mode': mode}
     label = label or f'{controller}/{case} ({mode})'
+    if saturation is not None:
+        paper_model = False
+        plant_params = {**(plant_params or {}), **saturation.plant_params()}
+        controller_params = {**(controller_params or {}),
+                             **saturation.controller_params(controller)}
     # Messages of a previous run may still be queued: take them before counting this run's.
     monitor.spin(0.5)
     monitor.reset()
@@ -390,9 +405,12 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
         for p in procs:
             if p.name == 'recorder':
                 p.stop()
+    scenario: dict = {}
     try:
         result = analyze(bag, out_dir / 'analysis', end=duration)
         metrics, figures, segments = result.metrics, list(result.figures), result.segments
+        if saturation is not None and len(result.t) > 1:
+            scenario = saturation.figures(result.t, result.q - result.q_d, result.u)
         if outage and restarted_at is not None:
             resumed = _resumed(bag, restarted_at)
             back = None if resumed is None else reacquisition_time(
@@ -415,11 +433,18 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
                   + (f' ({monitor.plant_time / wall:.2f}x real time)'
                      if wall > 0 and monitor.plant_time > 0 else '')
                   + (f' - {note}' if note else ''))
-    offline, offline_note = (None, '') if plant_params or controller_params or switches or \
-        outage or not paper_model else _offline(controller, case, duration, rate, mode)
+    if saturation is not None and not (switches or outage):
+        offline, offline_note = _offline(controller, case, duration, rate, mode,
+                                         saturation.gains(controller), saturation.limits)
+    elif plant_params or controller_params or switches or outage or not paper_model:
+        offline, offline_note = None, ''
+    else:
+        offline, offline_note = _offline(controller, case, duration, rate, mode)
     return RunSummary(controller, case, bag, metrics, figures, offline=offline, note=note,
                       settings={'mode': mode, 'duration': duration, 'rate': rate},
-                      segments=segments, offline_note=offline_note)
+                      segments=segments, offline_note=offline_note,
+                      variant=saturation.variant(controller) if saturation else '',
+                      scenario=scenario)
 
 
 def run_compare(root: Path, mode: str = 'lockstep', duration: float = 10.0,
@@ -444,6 +469,83 @@ def run_compare(root: Path, mode: str = 'lockstep', duration: float = 10.0,
                         {'mode': mode, 'duration': f'{duration:g} s', 'rate': f'{rate:g} Hz',
                          'plant': 'true parameters of section 5, M = 1 kg',
                          'started': stamp})
+
+
+@dataclass(frozen=True)
+class Saturation:
+    """
+    The saturation scenario of one run: drives limited to ``effort`` (A, u1 / u2), the law told.
+
+    anti_windup: the law's switch (None for a law without one). The arm keeps its default end
+    stops (PlantLimits), so the run is ``simulate(limits=self.limits)`` in both modes.
+    """
+
+    effort: tuple[float, float]
+    anti_windup: bool | None = None
+
+    @property
+    def limits(self) -> PlantLimits:
+        return PlantLimits(effort=self.effort)
+
+    def plant_params(self) -> dict:
+        return {'ell_limits': list(self.limits.ell), 'effort_limits': list(self.effort)}
+
+    def gains(self, controller: str) -> dict:
+        return {} if self.anti_windup is None else {'anti_windup': self.anti_windup}
+
+    def controller_params(self, controller: str) -> dict:
+        return {'effort_limits': list(self.effort),
+                **{f'{controller}.{k}': v for k, v in self.gains(controller).items()}}
+
+    def variant(self, controller: str) -> str:
+        limits = f'{self.effort[0]:g} / {self.effort[1]:g} A'
+        if self.anti_windup is None:
+            return limits
+        return f'{limits}, anti-windup {"on" if self.anti_windup else "off"}'
+
+    def figures(self, t, error, u) -> dict:
+        """Time at the limit per input (s) and the time tracking settled for good (s)."""
+        return {'time_saturated': time_at_limit(u, self.effort, float(t[1] - t[0])),
+                'recovery_time': settled_from(t, error)}
+
+
+def run_saturation(root: Path, effort: tuple[float, float], mode: str = 'lockstep',
+                   duration: float = 5.0, rate: float = 1000.0,
+                   controllers: Sequence[str] = COMPARE_ORDER, case: str = 'disturbed') -> Path:
+    """Every law at these current limits, with and without its anti-windup; report.md path."""
+    stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
+    out = root / stamp
+    out.mkdir(parents=True, exist_ok=False)
+    progress, monitor = Progress(), Monitor()
+    plan = [(name, Saturation(effort, aw)) for name in controllers
+            for aw in ((True, False) if has_anti_windup(name) else (None,))]
+    runs = []
+    try:
+        for i, (name, scenario) in enumerate(plan, 1):
+            tag = 'aw_off' if scenario.anti_windup is False else 'aw_on'
+            runs.append(run_case(name, case, out / f'{name}_{tag}', monitor, progress, mode,
+                                 duration, rate, f'[{i}/{len(plan)}] {name} '
+                                 f'({scenario.variant(name)})', saturation=scenario))
+    finally:
+        monitor.close()
+    return write_report(out, runs, 'debc_ros saturation scenario',
+                        {'mode': mode, 'duration': f'{duration:g} s', 'rate': f'{rate:g} Hz',
+                         'case': case, 'effort limits': f'{effort[0]:g} / {effort[1]:g} A',
+                         'end stops': '{:g} / {:g} m'.format(*PlantLimits().ell),
+                         'started': stamp})
+
+
+def _effort(text: str) -> tuple[float, float]:
+    """Parse U1:U2 (A, both > 0); ValueError naming the argument."""
+    first, sep, second = text.partition(':')
+    try:
+        u1, u2 = float(first), float(second)
+    except ValueError:
+        u1 = u2 = float('nan')
+    if not sep or not (0.0 < u1 < math.inf and 0.0 < u2 < math.inf):
+        msg = f'--saturation {text!r}: want U1:U2 with both limits > 0 (A)'
+        raise ValueError(msg)
+    return u1, u2
 
 
 def _switches(text: str) -> list[tuple[float, str]]:
@@ -511,6 +613,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--outage', default='', metavar='T1:T2',
                         help='realtime: SIGKILL the controller at plant time T1 (s) and start '
                         'it again at T2; the report gives the time to re-acquire tracking')
+    parser.add_argument('--saturation', nargs='?', const=DEFAULT_SATURATION, default=None,
+                        metavar='U1:U2',
+                        help='every law at these current limits (A; default %(const)s, the '
+                        "plant's defaults), with and without its anti-windup, with report")
     parser.add_argument('--plant-limits', action='store_true',
                         help="keep the plant's end stops and current limits (default: the "
                         "paper's unlimited model, as the offline simulator)")
@@ -518,6 +624,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         switches = _switches(args.switch)
         outage = _outage(args.outage)
+        effort = None if args.saturation is None else _effort(args.saturation)
     except ValueError as error:
         parser.error(str(error))
     if outage and not args.realtime:
@@ -528,6 +635,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.compare:
             report = run_compare(args.output, mode, args.duration, args.rate)
+            print(f'report: {report}')
+            return 0
+        if effort is not None:
+            report = run_saturation(args.output, effort, mode, args.duration, args.rate)
             print(f'report: {report}')
             return 0
         stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')

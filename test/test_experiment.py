@@ -19,6 +19,7 @@ from pathlib import Path
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 pytestmark = pytest.mark.ros
@@ -73,3 +74,85 @@ def test_switch_scenario_marks_the_instant_and_the_jump(tmp_path: Path):
     assert max(abs(v) for v in second['u_jump']) <= 1e-10
     assert f'switch at t = {second["start"]:.3f} s to debc: jump in u = [' in report.read_text()
     assert run['offline'] is None
+
+
+def _report_of(out) -> Path:
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert 'Traceback' not in out.stderr
+    return Path(out.stdout.strip().split('report: ')[-1])
+
+
+def test_saturation_scenario_runs_every_law_with_and_without_anti_windup(tmp_path: Path):
+    """--saturation: lockstep runs at the stated limits equal simulate(limits=...) in each mode."""
+    from debc_ros.core.model import PlantLimits
+    from debc_ros.core.saturation import summarize
+    from debc_ros.core.simulator import simulate
+    duration = 1.2
+    out = subprocess.run(
+        [sys.executable, '-m', 'debc_ros.experiment', '--saturation', '400:500', '--duration',
+         str(duration), '--output', str(tmp_path)], capture_output=True, text=True, timeout=600)
+    report = _report_of(out)
+    runs = json.loads((report.parent / 'metrics.json').read_text())['runs']
+    assert [(r['controller'], r['variant']) for r in runs] == [
+        ('debc', '400 / 500 A, anti-windup on'), ('debc', '400 / 500 A, anti-windup off'),
+        ('adaptive', '400 / 500 A, anti-windup on'),
+        ('adaptive', '400 / 500 A, anti-windup off'),
+        ('smc', '400 / 500 A'), ('computed_torque', '400 / 500 A')]
+    limits = PlantLimits(effort=(400.0, 500.0))
+    for run in runs:
+        ros, offline = run['metrics'], run['offline']
+        assert ros['samples'] == offline['samples'] == 1201, run['variant']
+        for key, value in offline.items():
+            assert ros[key] == pytest.approx(value, rel=2e-13, abs=1e-300), (run, key)
+        gains = {} if 'anti-windup' not in run['variant'] else \
+            {'anti_windup': run['variant'].endswith('on')}
+        expected = summarize(simulate(run['controller'], 'disturbed', duration=duration,
+                                      gains=gains, limits=limits), limits)
+        assert run['scenario']['time_saturated'] == pytest.approx(
+            expected['time_saturated'], rel=1e-9, abs=0.0)
+        assert run['scenario']['recovery_time'] == pytest.approx(expected['recovery_time'])
+    debc_on, debc_off = runs[0], runs[1]
+    # docs/derivation.md: with its anti-windup DEBC leaves the start-up saturation within
+    # 0.23 s; without it the estimate winds up and tracking is lost.
+    assert debc_on['scenario']['recovery_time'] < 0.3
+    assert debc_off['scenario']['recovery_time'] is None
+    assert debc_off['metrics']['rms_error_steady_phi'] > \
+        100.0 * debc_on['metrics']['rms_error_steady_phi']
+    text = report.read_text()
+    assert '| debc (400 / 500 A, anti-windup off) | disturbed | ROS |' in text
+    assert '- time at the current limit: ' in text
+
+
+def test_saturation_limits_must_be_positive(tmp_path: Path):
+    out = subprocess.run([sys.executable, '-m', 'debc_ros.experiment', '--saturation', '0:500',
+                          '--output', str(tmp_path)], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 2 and 'Traceback' not in out.stderr
+    assert "--saturation '0:500': want U1:U2 with both limits > 0 (A)" in out.stderr
+
+
+def test_outage_scenario_brakes_recovers_and_reports_reacquisition(tmp_path: Path):
+    """--realtime --outage: the bag holds the brake while the controller is gone, then tracking."""
+    from debc_ros import contract
+    from debc_ros.bag import read_run
+    out = subprocess.run(
+        [sys.executable, '-m', 'debc_ros.experiment', '--realtime', '--duration', '14',
+         '--outage', '2:3', '--output', str(tmp_path)],
+        capture_output=True, text=True, timeout=300)
+    report = _report_of(out)
+    (run,) = json.loads((report.parent / 'metrics.json').read_text())['runs']
+    note = run['note']
+    assert 'controller killed at t = ' in note and 'braked, restarted at t = ' in note, note
+    assert 're-acquired at t = ' in note, note
+    status = read_run(report.parent / run['bag']).status
+    state, time_, braking = (status.column(k) for k in ('state', 'time', 'braking'))
+    killed = float(note.split('killed at t = ')[1].split(' s')[0])
+    resumed = float(note.split('commanding again at t = ')[1].split(' s')[0])
+    back = float(note.split('re-acquired at t = ')[1].split(' s')[0])
+    timeout = state == contract.PlantState.COMMAND_TIMEOUT
+    assert timeout.any() and np.all(braking[timeout] == 1.0)
+    # The watchdog trips 0.1 s after the last command and holds until commands return.
+    assert killed < time_[timeout].min() <= killed + 0.2
+    assert time_[timeout].max() <= resumed
+    assert np.all(state[time_ > resumed] == contract.PlantState.RUNNING)
+    assert resumed < back < 14.0

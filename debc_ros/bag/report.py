@@ -57,6 +57,22 @@ class RunSummary:
     segments: list[dict[str, Any]] = field(default_factory=list)
     #: Why the offline repetition has no metrics (its failure), if it failed.
     offline_note: str = ''
+    #: What sets the run apart from the default law on the case (e.g. its current limits);
+    #: such runs are listed but not judged against the paper's claims.
+    variant: str = ''
+    #: Figures of the run's scenario (e.g. time at the current limit, s), by name.
+    scenario: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def title(self) -> str:
+        return self.controller + (f' ({self.variant})' if self.variant else '')
+
+
+_SCENARIO = {
+    'time_saturated': lambda v: f'time at the current limit: {v[0]:.3f} / {v[1]:.3f} s (u1 / u2)',
+    'recovery_time': lambda v: ('tracking never settled inside the steady band' if v is None
+                                else f'tracking inside the steady band from t = {v:.3f} s'),
+}
 
 
 def _fmt(key: str, value: float) -> str:
@@ -84,7 +100,7 @@ def write_report(out_dir: Path, runs: list[RunSummary], title: str,
                  settings: dict[str, Any]) -> Path:
     """Write report.md, metrics.json and summary.csv; return the report's path."""
     out_dir = Path(out_dir)
-    results = {(r.controller, r.case): r.metrics for r in runs}
+    results = {(r.controller, r.case): r.metrics for r in runs if not r.variant}
     verdicts = judge(results)
     lines = [f'# {title}', '']
     lines += [f'- {k}: {v}' for k, v in settings.items()]
@@ -102,7 +118,7 @@ def write_report(out_dir: Path, runs: list[RunSummary], title: str,
                 cells = [f'failed: {why}'] + [''] * (len(HEADINGS) - 1)
             else:
                 cells = [_fmt(k, m[k]) for k in TABLE_KEYS]
-            lines.append(f'| {r.controller} | {r.case} | {source} | ' + ' | '.join(cells) + ' |')
+            lines.append(f'| {r.title} | {r.case} | {source} | ' + ' | '.join(cells) + ' |')
     lines += ['', '## Claims of section 5', '', '| claim | verdict | why |', '|---|---|---|']
     for v in verdicts:
         lines.append(f'| ({v.claim}) {CLAIMS[v.claim]} | '
@@ -110,8 +126,11 @@ def write_report(out_dir: Path, runs: list[RunSummary], title: str,
     lines += ['', 'docs/reproduction.md repeats these verdicts at lower sample rates with the '
               'offline simulator.', '', '## Runs', '']
     for r in runs:
-        lines += [f'### {r.controller}, {r.case}', '', f'Bag: `{_relative(r.bag, out_dir)}`'
+        lines += [f'### {r.title}, {r.case}', '', f'Bag: `{_relative(r.bag, out_dir)}`'
                   + (f' ({r.note})' if r.note else ''), '']
+        lines += [f'- {_SCENARIO[key](value)}' for key, value in r.scenario.items()]
+        if r.scenario:
+            lines.append('')
         for s in r.segments[1:]:
             jump = s.get('u_jump')
             lines.append(f'- switch at t = {s["start"]:.3f} s to {_law_of(s["labels"])}'
@@ -128,15 +147,17 @@ def write_report(out_dir: Path, runs: list[RunSummary], title: str,
                          'bag': _relative(r.bag, out_dir), 'metrics': r.metrics,
                          'offline': r.offline, 'offline_note': r.offline_note,
                          'note': r.note, 'settings': r.settings,
-                         'segments': r.segments}
+                         'segments': r.segments, 'variant': r.variant,
+                         'scenario': r.scenario}
                         for r in runs],
                'verdicts': [v.__dict__ for v in verdicts]}
     (out_dir / 'metrics.json').write_text(json.dumps(payload, indent=1))
     with open(out_dir / 'summary.csv', 'w', newline='') as f:
         writer = csv.writer(f)
-        writer.writerow(['controller', 'case', 'source', *TABLE_KEYS])
+        writer.writerow(['controller', 'case', 'source', *TABLE_KEYS, 'variant'])
         for r in runs:
             for source, m in (('ros', r.metrics), ('offline', r.offline)):
                 if m is not None:
-                    writer.writerow([r.controller, r.case, source, *(m[k] for k in TABLE_KEYS)])
+                    writer.writerow([r.controller, r.case, source,
+                                     *(m[k] for k in TABLE_KEYS), r.variant])
     return report

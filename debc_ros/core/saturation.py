@@ -58,14 +58,28 @@ def recovery_time(result: SimResult, band: tuple[float, float] = TRACKS_WELL) ->
     """
     if result.failure is not None or len(result.t) == 0:
         return None
-    err = np.abs(result.x[:, [0, 2]] - result.q_d)
-    outside = np.flatnonzero(np.any(err > np.asarray(band), axis=1))
+    return settled_from(result.t, result.x[:, [0, 2]] - result.q_d, band)
+
+
+def settled_from(t: np.ndarray, error: np.ndarray,
+                 band: tuple[float, float] = TRACKS_WELL) -> float | None:
+    """Return the first time (s) after which |error| (N, 2) stays inside band; None if never."""
+    outside = np.flatnonzero(np.any(np.abs(error) > np.asarray(band), axis=1))
     if not len(outside):
         return 0.0
     last = int(outside[-1])
-    if last == len(result.t) - 1:
+    if last == len(t) - 1:
         return None
-    return float(result.t[last + 1])
+    return float(t[last + 1])
+
+
+def time_at_limit(u: np.ndarray, effort: tuple[float, float] | None,
+                  period: float) -> list[float]:
+    """Return the time (s) each input (N, 2) spent at its limit; zeros without limits."""
+    if effort is None or not len(u):
+        return [0.0, 0.0]
+    at_limit = np.abs(u) >= np.asarray(effort) * (1.0 - 1e-12)
+    return (at_limit.sum(axis=0) * period).tolist()
 
 
 def summarize(result: SimResult, limits: PlantLimits, transient: float = 1.0) -> dict[str, Any]:
@@ -78,11 +92,7 @@ def summarize(result: SimResult, limits: PlantLimits, transient: float = 1.0) ->
     out['rms_error_steady'] = list(m.rms_error_steady) if m is not None else None
     out['max_error'] = err.max(axis=0).tolist() if len(err) else None
     out['peak_input'] = u.max(axis=0).tolist() if len(u) else None
-    if limits.effort is not None and len(u):
-        at_limit = u >= np.asarray(limits.effort) * (1.0 - 1e-12)
-        out['time_saturated'] = (at_limit.sum(axis=0) * period).tolist()
-    else:
-        out['time_saturated'] = [0.0, 0.0]
+    out['time_saturated'] = time_at_limit(u, limits.effort, period)
     out['recovery_time'] = recovery_time(result)
     # The law's internal estimates (DEBC: w_hat; adaptive: theta_hat): their peak after the
     # start-up transient shows a wound-up state, their final value a drifted one.

@@ -122,8 +122,9 @@ def test_summary_csv_has_every_source_row(report):
     for row in rows:
         source = ROS if row['source'] == 'ros' else OFFLINE
         expected = source[(row['controller'], row['case'])]
+        assert row['variant'] == ''
         assert {k: float(v) for k, v in row.items()
-                if k not in ('controller', 'case', 'source')} == expected
+                if k not in ('controller', 'case', 'source', 'variant')} == expected
 
 
 def test_report_layout(report):
@@ -209,3 +210,30 @@ def test_report_text_in_full(tmp_path):
     assert text.split('\n') == expected
     data = (tmp_path / 'metrics.json').read_text()
     assert data == json.dumps(json.loads(data), indent=1)
+
+
+def test_variant_runs_are_listed_with_their_scenario_and_not_judged(tmp_path):
+    """Runs at current limits are shown apart from the default laws and judged by nothing."""
+    plain = RunSummary('debc', 'disturbed', tmp_path / 'a' / 'bag', ROS[('debc', 'disturbed')])
+    limited = RunSummary('debc', 'disturbed', tmp_path / 'b' / 'bag',
+                         {**ROS[('debc', 'disturbed')], 'rms_error_steady_phi': 9.0},
+                         variant='400 / 500 A, anti-windup off',
+                         scenario={'time_saturated': [0.106, 0.002], 'recovery_time': None})
+    write_report(tmp_path, [plain, limited], 'Saturation', {})
+    text = (tmp_path / 'report.md').read_text()
+    assert '| debc (400 / 500 A, anti-windup off) | disturbed | ROS | 9.0000 |' in text
+    assert '### debc (400 / 500 A, anti-windup off), disturbed' in text
+    assert '- time at the current limit: 0.106 / 0.002 s (u1 / u2)' in text
+    assert '- tracking never settled inside the steady band' in text
+    data = json.loads((tmp_path / 'metrics.json').read_text())
+    assert [r['variant'] for r in data['runs']] == ['', '400 / 500 A, anti-windup off']
+    assert data['runs'][1]['scenario'] == {'time_saturated': [0.106, 0.002],
+                                           'recovery_time': None}
+    # The verdicts see the plain run only: with the limited run's 9 rad they would differ.
+    alone = tmp_path / 'alone'
+    alone.mkdir()
+    write_report(alone, [plain], 'Saturation', {})
+    assert json.loads((alone / 'metrics.json').read_text())['verdicts'] == data['verdicts']
+    with open(tmp_path / 'summary.csv') as f:
+        rows = list(csv.DictReader(f))
+    assert [r['variant'] for r in rows] == ['', '400 / 500 A, anti-windup off']

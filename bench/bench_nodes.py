@@ -259,10 +259,10 @@ def run_realtime(observer: Observer, executor: str, log_dir: Path, duration: flo
     if with_recorder:
         recorder = Process(['-m', 'debc_ros.nodes.recorder', '-o', str(bag), '--executor',
                             executor, '--ros-args',
-                            *(['-p', affinity['recorder']] if 'recorder' in affinity else [])],
+                            *(a for item in affinity.get('recorder', []) for a in ('-p', item))],
                            log_dir / f'recorder_{executor}.log')
     procs = [Process.node(m, log_dir, f'executor:={executor}', f'realtime_priority:={priority}',
-                          *extra, *([affinity[m]] if m in affinity else []))
+                          *extra, *affinity.get(m, []))
              for m in NODES]
     cpu = {}
     try:
@@ -349,6 +349,11 @@ def main(argv=None) -> int:
     parser.add_argument('--affinity', action='append', default=[], metavar='NODE=CPU[,CPU]',
                         help='cpu_affinity of one node (plant_simulator, controller, '
                         'trajectory_generator, recorder) in the realtime runs')
+    parser.add_argument('--param', action='append', default=[], metavar='NODE:NAME:=VALUE',
+                        help='a parameter of one node in the realtime runs, e.g. '
+                        'plant_simulator:latch_phase:=0.0')
+    parser.add_argument('--parts', default='ping_pong,lockstep,realtime',
+                        help='comma-separated subset of ping_pong, lockstep, realtime')
     parser.add_argument('--role', choices=('ping', 'pong'), help=argparse.SUPPRESS)
     parser.add_argument('--executor', default='events', help=argparse.SUPPRESS)
     parser.add_argument('--count', type=int, default=10000, help=argparse.SUPPRESS)
@@ -358,39 +363,48 @@ def main(argv=None) -> int:
         ping_pong(args.role, args.executor, args.count, deadline=120.0, pinned=args.pinned)
         return 0
 
-    affinity = {}
+    parts = set(args.parts.split(','))
+    unknown = parts - {'ping_pong', 'lockstep', 'realtime'}
+    if unknown:
+        parser.error(f'unknown --parts {", ".join(sorted(unknown))}')
+    affinity: dict[str, list[str]] = {}
     for item in args.affinity:
         name, _, cpus = item.partition('=')
-        affinity[name] = f'cpu_affinity:=[{cpus}]'
+        affinity.setdefault(name, []).append(f'cpu_affinity:=[{cpus}]')
+    for item in args.param:
+        name, _, value = item.partition(':')
+        affinity.setdefault(name, []).append(value)
     domain, _lock = claim_domain()
     os.environ['ROS_DOMAIN_ID'] = str(domain)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     with_recorder = importlib.util.find_spec('debc_ros.nodes.recorder') is not None
-    results = {'rate_hz': RATE, 'cores': os.cpu_count(), 'affinity': affinity or None,
+    results = {'rate_hz': RATE, 'cores': os.cpu_count(), 'node_parameters': affinity or None,
                'executors': {}}
     observer = Observer()
     try:
         with tempfile.TemporaryDirectory(prefix='bench_nodes_') as tmp:
             for executor in args.executors.split(','):
                 log_dir = Path(tmp)
-                free = run_ping_pong(executor, log_dir, pinned=False)
-                # The baseline for lockstep: both ends on one CPU, as plant and controller.
-                pp = run_ping_pong(executor, log_dir, pinned=True)
-                lockstep = [guarded(run_lockstep, observer, executor, log_dir,
-                                    args.lockstep_window, recorded)
-                            for recorded in (False, True)]
-                for run in lockstep:
-                    if pp and 'steps_per_s' in run:
-                        run['share_of_ping_pong'] = round(run['steps_per_s'] / pp, 3)
-                results['executors'][executor] = {
-                    'ping_pong_round_trips_per_s': round(pp, 1),
-                    'ping_pong_unpinned_round_trips_per_s': round(free, 1),
-                    'lockstep': lockstep,
-                    'realtime': [guarded(run_realtime, observer, executor, log_dir,
-                                         args.realtime_duration, with_recorder,
-                                         int(priority), args.node_param, affinity)
-                                 for priority in args.priorities.split(',')],
-                }
+                out = results['executors'][executor] = {}
+                pp = None
+                if 'ping_pong' in parts:
+                    free = run_ping_pong(executor, log_dir, pinned=False)
+                    # The baseline for lockstep: both ends on one CPU, as plant and controller.
+                    pp = run_ping_pong(executor, log_dir, pinned=True)
+                    out['ping_pong_round_trips_per_s'] = round(pp, 1)
+                    out['ping_pong_unpinned_round_trips_per_s'] = round(free, 1)
+                if 'lockstep' in parts:
+                    out['lockstep'] = [guarded(run_lockstep, observer, executor, log_dir,
+                                               args.lockstep_window, recorded)
+                                       for recorded in (False, True)]
+                    for run in out['lockstep']:
+                        if pp and 'steps_per_s' in run:
+                            run['share_of_ping_pong'] = round(run['steps_per_s'] / pp, 3)
+                if 'realtime' in parts:
+                    out['realtime'] = [guarded(run_realtime, observer, executor, log_dir,
+                                               args.realtime_duration, with_recorder,
+                                               int(priority), args.node_param, affinity)
+                                       for priority in args.priorities.split(',')]
     finally:
         observer.close()
     print(json.dumps(results, indent=2))

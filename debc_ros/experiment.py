@@ -58,6 +58,8 @@ __all__ = ['ExperimentError', 'Saturation', 'main', 'run_case', 'run_compare',
            'run_saturation']
 
 COMPARE_ORDER = tuple(REGISTRY)
+# Preset sets the comparison runs after the default one, for every law that has them.
+COMPARE_PRESETS = ('fair',)
 STOPPED, FINISHED = contract.PlantState.STOPPED, contract.PlantState.FINISHED
 # The publishers the recorder must have matched before the plant may start: every recorded topic
 # that the trajectory generator or the controller publishes.
@@ -274,11 +276,12 @@ class Monitor:
 
 
 def _offline(controller: str, case: str, duration: float, rate: float, mode: str,
-             gains: dict | None = None,
-             limits: PlantLimits = UNLIMITED) -> tuple[dict | None, str]:
+             gains: dict | None = None, limits: PlantLimits = UNLIMITED,
+             preset: str | None = None) -> tuple[dict | None, str]:
     """Repeat the run in the offline simulator: (metrics, '') or (None, its failure)."""
     result = simulate(controller, case, duration=duration, rate=rate,
-                      delay_steps=0 if mode == 'lockstep' else 1, gains=gains, limits=limits)
+                      delay_steps=0 if mode == 'lockstep' else 1, preset=preset, gains=gains,
+                      limits=limits)
     if result.failure is not None:
         return None, result.failure
     return (result.metrics.as_dict() if result.metrics is not None else None), ''
@@ -290,7 +293,7 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
              controller_params: dict | None = None,
              switches: Sequence[tuple[float, str]] = (), paper_model: bool = True,
              outage: tuple[float, float] | None = None,
-             saturation: Saturation | None = None) -> RunSummary:
+             saturation: Saturation | None = None, preset: str | None = None) -> RunSummary:
     """
     Run one controller on one case into ``out_dir`` and analyse its bag.
 
@@ -302,7 +305,8 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
     the controller at plant time T1 and start it again at T2 (realtime); the summary gives the
     time at which tracking was re-acquired. saturation: the plant's and the law's current
     limits and the law's anti-windup switch; the default arm's end stops stay, and the offline
-    repetition runs with the same limits.
+    repetition runs with the same limits. preset: the law's preset (``<law>.preset``) if not
+    its default; the run is marked with it and repeated offline with it.
 
     plant_params and controller_params add node parameters (``arm.alpha_m``,
     ``disturbance.phi.amplitudes``, ``debc.preset``, ...); with them the run is not the
@@ -313,6 +317,8 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
     lockstep = mode == 'lockstep'
     common = {'mode': mode}
     label = label or f'{controller}/{case} ({mode})'
+    if preset is not None:
+        controller_params = {**(controller_params or {}), f'{controller}.preset': preset}
     if saturation is not None:
         paper_model = False
         plant_params = {**(plant_params or {}), **saturation.plant_params()}
@@ -406,9 +412,11 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
             if p.name == 'recorder':
                 p.stop()
     scenario: dict = {}
+    traces = None
     try:
         result = analyze(bag, out_dir / 'analysis', end=duration)
         metrics, figures, segments = result.metrics, list(result.figures), result.segments
+        traces = (result.t, result.q - result.q_d, result.u)
         if saturation is not None and len(result.t) > 1:
             scenario = saturation.figures(result.t, result.q - result.q_d, result.u)
         if outage and restarted_at is not None:
@@ -433,36 +441,47 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
                   + (f' ({monitor.plant_time / wall:.2f}x real time)'
                      if wall > 0 and monitor.plant_time > 0 else '')
                   + (f' - {note}' if note else ''))
+    own = {f'{controller}.preset'} if preset is not None else set()
     if saturation is not None and not (switches or outage):
         offline, offline_note = _offline(controller, case, duration, rate, mode,
-                                         saturation.gains(controller), saturation.limits)
-    elif plant_params or controller_params or switches or outage or not paper_model:
+                                         saturation.gains(controller), saturation.limits, preset)
+    elif plant_params or set(controller_params or {}) - own or switches or outage or \
+            not paper_model:
         offline, offline_note = None, ''
     else:
-        offline, offline_note = _offline(controller, case, duration, rate, mode)
+        offline, offline_note = _offline(controller, case, duration, rate, mode, preset=preset)
     return RunSummary(controller, case, bag, metrics, figures, offline=offline, note=note,
                       settings={'mode': mode, 'duration': duration, 'rate': rate},
                       segments=segments, offline_note=offline_note,
                       variant=saturation.variant(controller) if saturation else '',
-                      scenario=scenario)
+                      preset=preset or '', scenario=scenario, traces=traces)
 
 
 def run_compare(root: Path, mode: str = 'lockstep', duration: float = 10.0,
                 rate: float = 1000.0, controllers: Sequence[str] = COMPARE_ORDER,
-                cases: Sequence[str] = ('nominal', 'disturbed')) -> Path:
-    """Every controller on every case; returns the path of report.md."""
+                cases: Sequence[str] = ('nominal', 'disturbed'),
+                presets: Sequence[str] = COMPARE_PRESETS) -> Path:
+    """
+    Every controller on every case, then again with each of presets it has; report.md's path.
+
+    The default presets are judged against section 5's claims, and each further preset set
+    again (with the default of a law that lacks it).
+    """
     stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
     out = root / stamp
     out.mkdir(parents=True, exist_ok=False)
     progress = Progress()
     monitor = Monitor()
     runs = []
-    total = len(controllers) * len(cases)
+    plan = [(n, None) for n in controllers] + [
+        (n, preset) for preset in presets for n in controllers if preset in REGISTRY[n].PRESETS]
+    plan = [(n, preset, c) for n, preset in plan for c in cases]
     try:
-        for i, (name, case) in enumerate(((n, c) for n in controllers for c in cases), 1):
-            label = f'[{i}/{total}] {name}/{case} ({mode})'
-            runs.append(run_case(name, case, out / f'{name}_{case}', monitor, progress, mode,
-                                 duration, rate, label))
+        for i, (name, preset, case) in enumerate(plan, 1):
+            tag = f'{name}_{preset}' if preset else name
+            label = f'[{i}/{len(plan)}] {tag}/{case} ({mode})'
+            runs.append(run_case(name, case, out / f'{tag}_{case}', monitor, progress, mode,
+                                 duration, rate, label, preset=preset))
     finally:
         monitor.close()
     return write_report(out, runs, 'debc_ros comparison experiment',

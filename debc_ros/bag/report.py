@@ -31,8 +31,9 @@ from pathlib import Path
 from typing import Any
 
 from debc_ros.core.reproduction import CLAIMS, judge
+import numpy as np
 
-__all__ = ['RunSummary', 'write_report']
+__all__ = ['RunSummary', 'overlay_figures', 'write_report']
 
 TABLE_KEYS = ('rms_error_steady_phi', 'rms_error_steady_ell', 'max_error_steady_phi',
               'max_error_steady_ell', 'rms_input_steady_phi', 'rms_input_steady_ell',
@@ -62,10 +63,17 @@ class RunSummary:
     variant: str = ''
     #: Figures of the run's scenario (e.g. time at the current limit, s), by name.
     scenario: dict[str, Any] = field(default_factory=dict)
+    #: (t (N,), q - q_d (N, 2), u (N, 2)) of the recorded run, for the overlay figures.
+    traces: tuple[np.ndarray, np.ndarray, np.ndarray] | None = field(default=None, repr=False)
+
+    #: The law's preset if not its default ('').
+    preset: str = ''
 
     @property
     def title(self) -> str:
-        return self.controller + (f' ({self.variant})' if self.variant else '')
+        marks = ', '.join(filter(None, (f'{self.preset} preset' if self.preset else '',
+                                        self.variant)))
+        return self.controller + (f' ({marks})' if marks else '')
 
 
 _SCENARIO = {
@@ -73,6 +81,46 @@ _SCENARIO = {
     'recovery_time': lambda v: ('tracking never settled inside the steady band' if v is None
                                 else f'tracking inside the steady band from t = {v:.3f} s'),
 }
+
+
+OVERLAYS = (('tracking_error', 'tracking error', ('e_phi (rad)', 'e_ell (m)'), 1),
+            ('input', 'input', ('u1 (A)', 'u2 (A)'), 2))
+
+
+def overlay_figures(out_dir: Path, runs: list[RunSummary]) -> list[tuple[str, list[str], Path]]:
+    """
+    Per case, the tracking error and the input of every run on one figure, as in section 5.
+
+    Runs without metrics (failed) or traces are left out; returns (case, omitted titles, path).
+    """
+    from matplotlib.figure import Figure  # Agg canvas; imported here as it is slow to load
+    figures = []
+    for case in dict.fromkeys(r.case for r in runs):
+        members = [r for r in runs if r.case == case]
+        shown = [r for r in members if r.metrics is not None and r.traces is not None]
+        omitted = [r.title for r in members if r not in shown]
+        if len(shown) < 2:
+            continue
+        for stem, what, labels, column in OVERLAYS:
+            fig = Figure(figsize=(8, 5.5))
+            axes = fig.subplots(2, 1, sharex=True)
+            for j, r in enumerate(shown):
+                t, values = r.traces[0], r.traces[column]
+                style = '--' if r.variant or r.preset else '-'
+                for i in range(2):
+                    axes[i].plot(t, values[:, i], style, color=f'C{j % 10}', linewidth=0.8,
+                                 label=r.title)
+            for ax, label in zip(axes, labels):
+                ax.set_ylabel(label)
+                ax.grid(True, alpha=0.3)
+            axes[0].set_title(f'{what}, {case} case')
+            axes[0].legend(loc='upper right', fontsize='small', ncol=2)
+            axes[-1].set_xlabel('t (s)')
+            fig.tight_layout()
+            path = out_dir / f'{stem}_{case}.png'
+            fig.savefig(path, dpi=110)
+            figures.append((case, omitted, path))
+    return figures
 
 
 def _fmt(key: str, value: float) -> str:
@@ -100,7 +148,8 @@ def write_report(out_dir: Path, runs: list[RunSummary], title: str,
                  settings: dict[str, Any]) -> Path:
     """Write report.md, metrics.json and summary.csv; return the report's path."""
     out_dir = Path(out_dir)
-    results = {(r.controller, r.case): r.metrics for r in runs if not r.variant}
+    results = {(r.controller, r.case): r.metrics for r in runs
+               if not r.variant and not r.preset}
     verdicts = judge(results)
     lines = [f'# {title}', '']
     lines += [f'- {k}: {v}' for k, v in settings.items()]
@@ -123,8 +172,29 @@ def write_report(out_dir: Path, runs: list[RunSummary], title: str,
     for v in verdicts:
         lines.append(f'| ({v.claim}) {CLAIMS[v.claim]} | '
                      f'{"holds" if v.holds else "does not hold"} | {v.reason} |')
+    preset_verdicts = {}
+    for preset in dict.fromkeys(r.preset for r in runs if r.preset):
+        mixed = {**results, **{(r.controller, r.case): r.metrics for r in runs
+                               if r.preset == preset and not r.variant}}
+        preset_verdicts[preset] = judge(mixed)
+        lines += ['', f'With the {preset} presets (a law without one keeps its default):', '',
+                  '| claim | verdict | why |', '|---|---|---|']
+        for v in preset_verdicts[preset]:
+            lines.append(f'| ({v.claim}) | {"holds" if v.holds else "does not hold"} | '
+                         f'{v.reason} |')
     lines += ['', 'docs/reproduction.md repeats these verdicts at lower sample rates with the '
-              'offline simulator.', '', '## Runs', '']
+              'offline simulator.', '']
+    overlays = overlay_figures(out_dir, runs)
+    if overlays:
+        lines += ['## Every controller overlaid', '']
+        for case, omitted, path in overlays:
+            lines.append(f'![{path.stem}]({_relative(path, out_dir)})')
+            if omitted and path.stem.startswith(OVERLAYS[0][0]):
+                lines.append('')
+                lines.append(f'Not drawn in the {case} case (the run failed): '
+                             + ', '.join(omitted) + '.')
+            lines.append('')
+    lines += ['## Runs', '']
     for r in runs:
         lines += [f'### {r.title}, {r.case}', '', f'Bag: `{_relative(r.bag, out_dir)}`'
                   + (f' ({r.note})' if r.note else ''), '']
@@ -147,17 +217,20 @@ def write_report(out_dir: Path, runs: list[RunSummary], title: str,
                          'bag': _relative(r.bag, out_dir), 'metrics': r.metrics,
                          'offline': r.offline, 'offline_note': r.offline_note,
                          'note': r.note, 'settings': r.settings,
-                         'segments': r.segments, 'variant': r.variant,
+                         'segments': r.segments, 'preset': r.preset,
+                         'variant': r.variant,
                          'scenario': r.scenario}
                         for r in runs],
-               'verdicts': [v.__dict__ for v in verdicts]}
+               'verdicts': [v.__dict__ for v in verdicts],
+               'preset_verdicts': {k: [v.__dict__ for v in vs]
+                                   for k, vs in preset_verdicts.items()}}
     (out_dir / 'metrics.json').write_text(json.dumps(payload, indent=1))
     with open(out_dir / 'summary.csv', 'w', newline='') as f:
         writer = csv.writer(f)
-        writer.writerow(['controller', 'case', 'source', *TABLE_KEYS, 'variant'])
+        writer.writerow(['controller', 'case', 'source', *TABLE_KEYS, 'preset', 'variant'])
         for r in runs:
             for source, m in (('ros', r.metrics), ('offline', r.offline)):
                 if m is not None:
                     writer.writerow([r.controller, r.case, source,
-                                     *(m[k] for k in TABLE_KEYS), r.variant])
+                                     *(m[k] for k in TABLE_KEYS), r.preset, r.variant])
     return report

@@ -22,9 +22,11 @@ drive it with a fake clock. The timing rules are those of docs/nodes.md:
 
 * lockstep: :meth:`PlantLoop.advance` with the command computed from x_k integrates one step
   over [t_k, t_k+1) and returns x_k+1 (``simulate(delay_steps=0)``);
-* realtime: :meth:`PlantLoop.tick` at each grid instant integrates the periods since the last
-  tick with the input latched at the previous tick, returns the new states, then latches the
-  newest valid command (``simulate(delay_steps=1)``).
+* realtime: :meth:`PlantLoop.tick` at each grid instant t_k integrates the periods since the
+  last tick with the input latched for them, returns the new states, then latches the command
+  the controller computed from x_k-1 for the period [t_k, t_k+1) (``simulate(delay_steps=1)``).
+  If it has not arrived, the latch waits: :meth:`PlantLoop.on_command` takes it when it comes,
+  :meth:`PlantLoop.deadline` at t_k + latch_delay holds the previous command instead.
 """
 
 from __future__ import annotations
@@ -86,7 +88,8 @@ class PlantLoop:
     def __init__(self, params: ArmParameters, disturbance: Disturbance, x0: State, rate: float,
                  lockstep: bool, command_timeout: float, hold_until_command: bool = True,
                  end_time: float = 0.0, start_ns: int = 0, with_disturbance: bool = True,
-                 limits: PlantLimits = UNLIMITED, timeout_action: str = 'zero') -> None:
+                 limits: PlantLimits = UNLIMITED, timeout_action: str = 'zero',
+                 latch_delay_ns: int = 0) -> None:
         check_state(tuple(float(v) for v in x0), 0.0)
         if timeout_action not in TIMEOUT_ACTIONS:
             msg = (f'timeout_action must be one of {", ".join(TIMEOUT_ACTIONS)}, got '
@@ -100,6 +103,10 @@ class PlantLoop:
         self.rate = rate
         self.dt = 1.0 / rate
         self.period_ns = round(1e9 / rate)
+        if not 0 <= latch_delay_ns < self.period_ns:
+            msg = f'latch_delay_ns must be in [0, {self.period_ns}), got {latch_delay_ns}'
+            raise ValueError(msg)
+        self.latch_delay_ns = latch_delay_ns
         self.lockstep = lockstep
         self.command_timeout = command_timeout
         self.hold_until_command = hold_until_command
@@ -124,6 +131,8 @@ class PlantLoop:
         self.latest: Input | None = None   # newest valid command
         self._fresh = False
         self.last_command = 0.0            # monotonic s of the newest valid command
+        self.pending = False               # realtime: the latch waits for a command
+        self._deadline_ns = 0
 
     @property
     def braking(self) -> bool:
@@ -176,6 +185,12 @@ class PlantLoop:
         self.last_command = now
         if self.state in (PlantState.STOPPED, PlantState.FINISHED):
             return out
+        if self.pending and self.state == PlantState.RUNNING:
+            # The command of the period that began at the last grid instant, within its
+            # deadline: applied over the whole period, as if it had come before the tick.
+            self.pending = False
+            self._fresh = False
+            self.latched = u
         if self.state == PlantState.WAITING and self.origin_ns is None:
             self.origin_ns = self.stamp_ns
         if self.state != PlantState.RUNNING:
@@ -209,6 +224,27 @@ class PlantLoop:
             self._fresh = False
             return self.latest
         return SAFE_INPUT
+
+    def _latch(self, now: float, out: Update, wait: bool) -> None:
+        """Latch the input of the period starting now; wait: a missing command may still come."""
+        if wait and self.latch_delay_ns and not self._fresh and \
+                self.state == PlantState.RUNNING and not self.timed_out(now):
+            self.pending = True
+            self._deadline_ns = self._grid_ns + self.latch_delay_ns
+            return
+        self.pending = False
+        self.latched = self._next_input(now, out)
+
+    def deadline(self, wall_ns: int, now: float) -> Update:
+        """
+        Hold the previous command once the latch deadline has passed (realtime).
+
+        wall_ns: system time; nothing to do if the command came in time or it is not yet due.
+        """
+        out = Update()
+        if self.pending and wall_ns >= self._deadline_ns:
+            self._latch(now, out, wait=False)
+        return out
 
     def _set(self, state: PlantState, text: str, out: Update) -> None:
         self.state = state
@@ -268,13 +304,16 @@ class PlantLoop:
         Realtime grid tick at system time wall_ns (monotonic now for the watchdog).
 
         Integrates every period that ended since the last tick (at most MAX_CATCHUP), then
-        latches. ``ready`` False (subscribers missing) keeps a waiting plant silent.
+        latches, or waits until latch_delay_ns past the grid instant for a missing command.
+        ``ready`` False (subscribers missing) keeps a waiting plant silent.
         """
         out = Update()
         grid = wall_ns // self.period_ns * self.period_ns
         due = (grid - self._grid_ns) // self.period_ns
         if due <= 0 or self.state == PlantState.STOPPED:
             return out
+        if self.pending:
+            self._latch(now, out, wait=False)   # its deadline passed unseen
         self._grid_ns = grid
         if due > 1:
             self.counts['late_ticks'] += 1
@@ -285,7 +324,7 @@ class PlantLoop:
         if self.state == PlantState.WAITING and not ready:
             self.stamp_ns = grid    # stamps keep to the grid while nobody listens
             return out
-        for _ in range(due):
+        for i in range(due):
             holding = self.hold_until_command and self.state == PlantState.WAITING
             if not holding:
                 if self.origin_ns is None:
@@ -294,7 +333,7 @@ class PlantLoop:
                     return out
             self.stamp_ns += self.period_ns
             out.states.append(Step(self.stamp_ns, self.x, self.applied))
-            self.latched = self._next_input(now, out)
+            self._latch(now, out, wait=i == due - 1)
         return out
 
     def status(self) -> tuple[float, ...]:

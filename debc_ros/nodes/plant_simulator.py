@@ -28,10 +28,12 @@ the watchdog. Timing, the same in words as :func:`debc_ros.core.simulator.simula
   x_0 and t_0 = 0 are re-sent every 50 ms (wall clock), so nodes that are still discovering each
   other miss nothing.
 * ``realtime``: a wall-clock timer ticks at ``rate`` on a grid of the system clock. At each tick
-  the plant integrates the last period with the input it latched at the previous tick, publishes
-  the state stamped with the tick's grid time, then latches the newest valid command: a digital
-  to analog converter with a zero-order hold, so a command computed from x_k is applied over
-  [t_k+1, t_k+2), ``simulate(delay_steps=1)``. A late tick integrates the missed steps.
+  the plant integrates the last period with the input latched for it, publishes the state
+  stamped with the tick's grid time, then latches the newest valid command: a digital to analog
+  converter with a zero-order hold, so a command computed from x_k is applied over
+  [t_k+1, t_k+2), ``simulate(delay_steps=1)``. A command not there at the tick may still come
+  until ``latch_phase`` of a period later (docs/nodes.md). A late tick integrates the missed
+  steps.
 
 Watchdog: after the first command, if no valid command arrives for ``command_timeout`` s (wall
 clock), the plant applies its ``timeout_action`` (zero current, with the holding brake by
@@ -100,6 +102,11 @@ PLANT_PARAMETERS = (
               read_only=True),
     ParamSpec('effort_limits', list(DEFAULT_EFFORT_LIMITS), 'current limits [u1_max, u2_max] '
               '(A); the applied input saturates; empty: none (the paper model)', 1.0e-9, 1.0e9,
+              read_only=True),
+    ParamSpec('latch_phase', 0.5, 'realtime: the share of a period after each grid instant '
+              'that the plant waits for the command answering the previous state; it applies it '
+              'from the grid instant (simulate(delay_steps=1)), after the deadline it holds the '
+              'previous command (counted as held_commands); 0: latch at the tick', 0.0, 0.9,
               read_only=True),
     ParamSpec('wait_for_first_command', True,
               'realtime: hold x0 (time frozen) until the first valid command arrives',
@@ -207,7 +214,8 @@ class PlantSimulator(SetupNode):
                                   0 if self.lockstep else time.time_ns() // period_ns * period_ns,
                                   p['publish_disturbance'],
                                   PlantLimits.from_lists(p['ell_limits'], p['effort_limits']),
-                                  p['timeout_action'])
+                                  p['timeout_action'],
+                                  0 if self.lockstep else round(p['latch_phase'] * period_ns))
             if self.loop.limits.ell is not None and not \
                     self.loop.limits.ell[0] <= p['x0'][2] <= self.loop.limits.ell[1]:
                 msg = f'x0 ell={p["x0"][2]} m is outside ell_limits {p["ell_limits"]}'
@@ -248,8 +256,12 @@ class PlantSimulator(SetupNode):
             # rcl timers keep the phase of their creation: tick just after the grid instants
             # (a timer firing a few us early would otherwise see the previous instant and
             # publish a period late), so a state goes out at its stamp.
-            aligned_start_ns(period_ns, period_ns // TICK_PHASE_DIVISOR)
+            phase = period_ns // TICK_PHASE_DIVISOR
+            aligned_start_ns(period_ns, phase)
             self.create_timer(1.0 / p['rate'], self._on_tick, clock=self.wall)
+            if self.loop.latch_delay_ns:
+                aligned_start_ns(period_ns, self.loop.latch_delay_ns + phase)
+                self.create_timer(1.0 / p['rate'], self._on_deadline, clock=self.wall)
         self.get_logger().info(
             f'{p["mode"]} at {p["rate"]:g} Hz, case {p["case"]}, x0 {p["x0"]}; on a '
             f'command timeout ({p["command_timeout"]:g} s): {p["timeout_action"]}; limits: ell '
@@ -401,6 +413,11 @@ class PlantSimulator(SetupNode):
         loop = self.loop
         ready = loop.state != PlantState.WAITING or self._subscribers_ready()
         self._emit(loop.tick(self.wall.now().nanoseconds, time.monotonic(), ready))
+
+    def _on_deadline(self) -> None:
+        """Realtime: a command still missing at the latch deadline is held (counted)."""
+        if self.loop.pending:
+            self._emit(self.loop.deadline(self.wall.now().nanoseconds, time.monotonic()))
 
     def _housekeeping(self) -> None:
         """Lockstep: re-send x_0 until the first command; trip the watchdog when one is late."""

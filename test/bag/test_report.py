@@ -19,6 +19,7 @@ import json
 from pathlib import Path
 
 from debc_ros.bag.report import RunSummary, write_report
+import numpy as np
 import pytest
 
 
@@ -122,9 +123,9 @@ def test_summary_csv_has_every_source_row(report):
     for row in rows:
         source = ROS if row['source'] == 'ros' else OFFLINE
         expected = source[(row['controller'], row['case'])]
-        assert row['variant'] == ''
+        assert row['variant'] == row['preset'] == ''
         assert {k: float(v) for k, v in row.items()
-                if k not in ('controller', 'case', 'source', 'variant')} == expected
+                if k not in ('controller', 'case', 'source', 'preset', 'variant')} == expected
 
 
 def test_report_layout(report):
@@ -237,3 +238,52 @@ def test_variant_runs_are_listed_with_their_scenario_and_not_judged(tmp_path):
     with open(tmp_path / 'summary.csv') as f:
         rows = list(csv.DictReader(f))
     assert [r['variant'] for r in rows] == ['', '400 / 500 A, anti-windup off']
+
+
+def _traces(seed: int, n: int = 200):
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * 1e-3
+    return t, rng.normal(size=(n, 2)), rng.normal(size=(n, 2))
+
+
+def test_overlay_figures_draw_every_run_that_did_not_fail(tmp_path):
+    runs = [RunSummary(name, case, tmp_path / f'{name}_{case}' / 'bag', m,
+                       traces=_traces(i))
+            for i, ((name, case), m) in enumerate(ROS.items())]
+    runs.append(RunSummary('computed_torque', 'disturbed', tmp_path / 'ct' / 'bag', None,
+                           note='the plant stopped', traces=_traces(9)))
+    write_report(tmp_path, runs, 'Comparison', {})
+    text = (tmp_path / 'report.md').read_text()
+    for stem in ('tracking_error_nominal', 'input_nominal', 'tracking_error_disturbed',
+                 'input_disturbed'):
+        assert f'![{stem}]({stem}.png)' in text
+        assert (tmp_path / f'{stem}.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert 'Not drawn in the disturbed case (the run failed): computed_torque.' in text
+    assert 'Not drawn in the nominal case' not in text
+    from debc_ros.bag.report import overlay_figures
+    figures = overlay_figures(tmp_path, runs)
+    assert [(case, omitted, path.name) for case, omitted, path in figures] == [
+        ('nominal', [], 'tracking_error_nominal.png'), ('nominal', [], 'input_nominal.png'),
+        ('disturbed', ['computed_torque'], 'tracking_error_disturbed.png'),
+        ('disturbed', ['computed_torque'], 'input_disturbed.png')]
+    # A single run per case has nothing to be overlaid with.
+    assert overlay_figures(tmp_path, runs[:1]) == []
+
+
+def test_a_preset_set_is_judged_again_with_the_defaults_of_the_other_laws(tmp_path):
+    """The fair runs replace their law's default run in a second set of verdicts."""
+    runs = [RunSummary(name, case, tmp_path / f'{name}_{case}' / 'bag', m)
+            for (name, case), m in ROS.items()]
+    # A fair smc that tracks better than debc: (c1) no longer holds in the fair set.
+    fair = metrics((0.001, 0.002), (0.002, 0.003), (115.0, 160.0), (650.0, 1030.0))
+    runs.append(RunSummary('smc', 'disturbed', tmp_path / 'f' / 'bag', fair, preset='fair'))
+    write_report(tmp_path, runs, 'Comparison', {})
+    data = json.loads((tmp_path / 'metrics.json').read_text())
+    default = {v['claim']: v['holds'] for v in data['verdicts']}
+    fair_set = {v['claim']: v['holds'] for v in data['preset_verdicts']['fair']}
+    assert default['c1'] is True and fair_set['c1'] is False
+    assert default['a'] == fair_set['a']
+    text = (tmp_path / 'report.md').read_text()
+    assert 'With the fair presets (a law without one keeps its default):' in text
+    assert '| smc (fair preset) | disturbed | ROS | 0.0010 |' in text
+    assert [r['preset'] for r in data['runs']][-1] == 'fair'

@@ -172,3 +172,116 @@ def test_status_follows_the_contract_labels():
     assert values == {**values, 'state': PlantState.RUNNING, 'commands': 1.0,
                       'rejected_length': 1.0, 'rejected_nonfinite': 1.0, 'steps': 1.0,
                       'time': 1.0 / RATE}
+
+
+def _late_commands_run(n: int, late: set, latch_delay_ns: int, lost: set = frozenset()):
+    """
+    Close the realtime loop with debc; the commands of the steps in late arrive after the tick.
+
+    A late command comes 0.3 ms after its grid instant (before a 0.5 ms deadline); one in
+    lost never comes. Returns the published x and the plant.
+    """
+    ctl = make_controller('debc', 1.0 / RATE)
+    ref = SinusoidReference()
+    plant = loop(False, latch_delay_ns=latch_delay_ns)
+    (first,) = plant.tick(START_NS + PERIOD_NS + 50_000, now=0.0).states
+    ctl.reset(0.0, first.x, ref(0.0))
+    x, grid = first.x, first.stamp_ns
+    xs = [first.x]
+    for k in range(n):
+        u = ctl.update(k * (1.0 / RATE), x, ref(k * (1.0 / RATE)))
+        now = k * 1e-3
+        if k not in late and k not in lost:
+            plant.on_command(u, now=now)
+        (step,) = plant.tick(grid + PERIOD_NS + 50_000, now=now + 1e-3).states
+        grid = step.stamp_ns
+        if k in late:
+            assert plant.pending
+            plant.deadline(grid + 200_000, now=now + 1.2e-3)   # not yet due: still waiting
+            assert plant.pending
+            plant.on_command(u, now=now + 1.3e-3)
+            assert not plant.pending
+        plant.deadline(grid + latch_delay_ns, now=now + 1.5e-3)
+        assert not plant.pending
+        x = step.x
+        xs.append(x)
+    return np.array(xs), plant
+
+
+def test_a_command_within_the_latch_deadline_is_applied_from_the_grid_instant():
+    """Late but within latch_delay: the run equals simulate(delay_steps=1) bit for bit."""
+    n = 200
+    sim = simulate('debc', 'disturbed', duration=n / RATE, rate=RATE, delay_steps=1)
+    late = set(range(5, n, 7))
+    xs, plant = _late_commands_run(n, late, latch_delay_ns=500_000)
+    np.testing.assert_array_equal(xs, sim.x[:n + 1])
+    assert plant.counts['held_commands'] == 0 and plant.counts['commands'] == n
+
+
+def test_without_a_latch_delay_a_late_command_is_held_one_period_more():
+    n = 200
+    sim = simulate('debc', 'disturbed', duration=n / RATE, rate=RATE, delay_steps=1)
+    plant = loop(False)
+    (first,) = plant.tick(START_NS + PERIOD_NS + 50_000, now=0.0).states
+    ctl = make_controller('debc', 1.0 / RATE)
+    ref = SinusoidReference()
+    ctl.reset(0.0, first.x, ref(0.0))
+    x, grid, xs = first.x, first.stamp_ns, [first.x]
+    for k in range(n):
+        u = ctl.update(k * 1e-3, x, ref(k * 1e-3))
+        if k != 50:
+            plant.on_command(u, now=k * 1e-3)
+        (step,) = plant.tick(grid + PERIOD_NS + 50_000, now=k * 1e-3 + 1e-3).states
+        assert not plant.pending
+        if k == 50:
+            plant.on_command(u, now=k * 1e-3 + 1.3e-3)
+        grid, x = step.stamp_ns, step.x
+        xs.append(x)
+    xs = np.array(xs)
+    assert plant.counts['held_commands'] == 1
+    np.testing.assert_array_equal(xs[:52], sim.x[:52])
+    assert not np.array_equal(xs[52], sim.x[52])
+
+
+def test_a_command_that_misses_the_deadline_holds_the_previous_one_counted():
+    n = 120
+    xs, plant = _late_commands_run(n, late=set(), latch_delay_ns=500_000, lost={40, 41})
+    assert plant.counts['held_commands'] == 2 and plant.counts['commands'] == n - 2
+    sim = simulate('debc', 'disturbed', duration=n / RATE, rate=RATE, delay_steps=1)
+    np.testing.assert_array_equal(xs[:42], sim.x[:42])
+    assert not np.array_equal(xs[42], sim.x[42])
+
+
+def test_the_watchdog_trips_at_the_deadline_when_commands_stop():
+    plant = loop(False, latch_delay_ns=500_000)
+    (first,) = plant.tick(START_NS + PERIOD_NS + 50_000, now=0.0).states
+    plant.on_command((1.0, 2.0), now=0.0)
+    grid = first.stamp_ns
+    for k in range(1, 200):
+        grid += PERIOD_NS
+        plant.tick(grid + 50_000, now=k * 1e-3)
+        plant.deadline(grid + 500_000, now=k * 1e-3 + 4e-4)
+        if plant.state != PlantState.RUNNING:
+            break
+    assert plant.state == PlantState.COMMAND_TIMEOUT and not plant.pending
+    assert plant.latched == SAFE_INPUT and 0.1 < k * 1e-3 + 4e-4 <= 0.102
+
+
+def test_a_deadline_that_passes_unseen_is_taken_at_the_next_tick():
+    plant = loop(False, latch_delay_ns=500_000)
+    (first,) = plant.tick(START_NS + PERIOD_NS + 50_000, now=0.0).states
+    plant.on_command((1.0, 2.0), now=0.0)
+    grid = first.stamp_ns + PERIOD_NS
+    plant.tick(grid + 50_000, now=1e-3)
+    plant.tick(grid + PERIOD_NS + 50_000, now=1e-3)
+    assert plant.latched == (1.0, 2.0) and plant.pending
+    # The first tick latched the fresh command; the second found none: it waits, and the
+    # lateness of the first deadline was settled as a held command.
+    assert plant.counts['held_commands'] == 0
+    plant.tick(grid + 2 * PERIOD_NS + 50_000, now=2e-3)
+    assert plant.counts['held_commands'] == 1
+
+
+def test_a_latch_delay_of_a_period_or_more_is_refused():
+    with pytest.raises(ValueError, match=r'latch_delay_ns must be in \[0, 1000000\)'):
+        loop(False, latch_delay_ns=PERIOD_NS)

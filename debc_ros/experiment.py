@@ -567,6 +567,17 @@ def _effort(text: str) -> tuple[float, float]:
     return u1, u2
 
 
+def _controllers(text: str) -> tuple[str, ...]:
+    """Parse NAME[,NAME...] of registered laws, in the registry's order; ValueError if not."""
+    names = [n.strip() for n in text.split(',') if n.strip()]
+    unknown = [n for n in names if n not in REGISTRY]
+    if unknown or not names:
+        msg = (f'--controllers {text!r}: want names among {", ".join(REGISTRY)}'
+               + (f' (unknown: {", ".join(unknown)})' if unknown else ''))
+        raise ValueError(msg)
+    return tuple(n for n in COMPARE_ORDER if n in names)
+
+
 def _switches(text: str) -> list[tuple[float, str]]:
     """Parse T:NAME[,T:NAME...]; ValueError naming the bad item."""
     out = []
@@ -618,6 +629,9 @@ def main(argv: list[str] | None = None) -> int:
                         help='every controller on the nominal and disturbed case, with report')
     parser.add_argument('--controller', default='debc', choices=sorted(REGISTRY),
                         help='controller of a single run (default: debc)')
+    parser.add_argument('--controllers', default=','.join(COMPARE_ORDER), metavar='NAME[,NAME...]',
+                        help='controllers of --compare and --saturation (default: all, '
+                        '%(default)s)')
     parser.add_argument('--case', default='disturbed', choices=sorted(CASES),
                         help='disturbance case of a single run (default: disturbed)')
     parser.add_argument('--realtime', action='store_true',
@@ -644,6 +658,7 @@ def main(argv: list[str] | None = None) -> int:
         switches = _switches(args.switch)
         outage = _outage(args.outage)
         effort = None if args.saturation is None else _effort(args.saturation)
+        controllers = _controllers(args.controllers)
     except ValueError as error:
         parser.error(str(error))
     if outage and not args.realtime:
@@ -653,11 +668,12 @@ def main(argv: list[str] | None = None) -> int:
     mode = 'realtime' if args.realtime else 'lockstep'
     try:
         if args.compare:
-            report = run_compare(args.output, mode, args.duration, args.rate)
+            report = run_compare(args.output, mode, args.duration, args.rate, controllers)
             print(f'report: {report}')
             return 0
         if effort is not None:
-            report = run_saturation(args.output, effort, mode, args.duration, args.rate)
+            report = run_saturation(args.output, effort, mode, args.duration, args.rate,
+                                    controllers)
             print(f'report: {report}')
             return 0
         stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')

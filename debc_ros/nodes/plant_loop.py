@@ -25,8 +25,9 @@ drive it with a fake clock. The timing rules are those of docs/nodes.md:
 * realtime: :meth:`PlantLoop.tick` at each grid instant t_k integrates the periods since the
   last tick with the input latched for them, returns the new states, then latches the command
   the controller computed from x_k-1 for the period [t_k, t_k+1) (``simulate(delay_steps=1)``).
-  If it has not arrived, the latch waits: :meth:`PlantLoop.on_command` takes it when it comes,
-  :meth:`PlantLoop.deadline` at t_k + latch_delay holds the previous command instead.
+  If it has not arrived, the latch waits: :meth:`PlantLoop.on_command` takes it if it comes
+  before t_k + latch_delay; after that, or at the next tick if none came, the previous command
+  is held for the period instead.
 """
 
 from __future__ import annotations
@@ -132,7 +133,7 @@ class PlantLoop:
         self._fresh = False
         self.last_command = 0.0            # monotonic s of the newest valid command
         self.pending = False               # realtime: the latch waits for a command
-        self._deadline_ns = 0
+        self._deadline = 0.0               # until this monotonic time (s)
 
     @property
     def braking(self) -> bool:
@@ -178,6 +179,8 @@ class PlantLoop:
         if now < self._discard_until:
             self.counts['discarded_after_reset'] += 1
             return out
+        if self.pending and now > self._deadline:
+            self._latch(now, out)   # too late for the period that began
         out.accepted = True
         self.counts['commands'] += 1
         self.latest = u
@@ -225,26 +228,15 @@ class PlantLoop:
             return self.latest
         return SAFE_INPUT
 
-    def _latch(self, now: float, out: Update, wait: bool) -> None:
-        """Latch the input of the period starting now; wait: a missing command may still come."""
-        if wait and self.latch_delay_ns and not self._fresh and \
+    def _latch(self, now: float, out: Update, wait_until: float | None = None) -> None:
+        """Latch the input of the period starting now, or wait until then for its command."""
+        if wait_until is not None and not self._fresh and \
                 self.state == PlantState.RUNNING and not self.timed_out(now):
             self.pending = True
-            self._deadline_ns = self._grid_ns + self.latch_delay_ns
+            self._deadline = wait_until
             return
         self.pending = False
         self.latched = self._next_input(now, out)
-
-    def deadline(self, wall_ns: int, now: float) -> Update:
-        """
-        Hold the previous command once the latch deadline has passed (realtime).
-
-        wall_ns: system time; nothing to do if the command came in time or it is not yet due.
-        """
-        out = Update()
-        if self.pending and wall_ns >= self._deadline_ns:
-            self._latch(now, out, wait=False)
-        return out
 
     def _set(self, state: PlantState, text: str, out: Update) -> None:
         self.state = state
@@ -313,7 +305,7 @@ class PlantLoop:
         if due <= 0 or self.state == PlantState.STOPPED:
             return out
         if self.pending:
-            self._latch(now, out, wait=False)   # its deadline passed unseen
+            self._latch(now, out)   # no command came for the period that just ended
         self._grid_ns = grid
         if due > 1:
             self.counts['late_ticks'] += 1
@@ -333,7 +325,9 @@ class PlantLoop:
                     return out
             self.stamp_ns += self.period_ns
             out.states.append(Step(self.stamp_ns, self.x, self.applied))
-            self._latch(now, out, wait=i == due - 1)
+            last = i == due - 1 and self.latch_delay_ns
+            self._latch(now, out, now + (grid + self.latch_delay_ns - wall_ns) / 1e9
+                        if last else None)
         return out
 
     def status(self) -> tuple[float, ...]:

@@ -256,12 +256,8 @@ class PlantSimulator(SetupNode):
             # rcl timers keep the phase of their creation: tick just after the grid instants
             # (a timer firing a few us early would otherwise see the previous instant and
             # publish a period late), so a state goes out at its stamp.
-            phase = period_ns // TICK_PHASE_DIVISOR
-            aligned_start_ns(period_ns, phase)
+            aligned_start_ns(period_ns, period_ns // TICK_PHASE_DIVISOR)
             self.create_timer(1.0 / p['rate'], self._on_tick, clock=self.wall)
-            if self.loop.latch_delay_ns:
-                aligned_start_ns(period_ns, self.loop.latch_delay_ns + phase)
-                self.create_timer(1.0 / p['rate'], self._on_deadline, clock=self.wall)
         self.get_logger().info(
             f'{p["mode"]} at {p["rate"]:g} Hz, case {p["case"]}, x0 {p["x0"]}; on a '
             f'command timeout ({p["command_timeout"]:g} s): {p["timeout_action"]}; limits: ell '
@@ -413,11 +409,6 @@ class PlantSimulator(SetupNode):
         loop = self.loop
         ready = loop.state != PlantState.WAITING or self._subscribers_ready()
         self._emit(loop.tick(self.wall.now().nanoseconds, time.monotonic(), ready))
-
-    def _on_deadline(self) -> None:
-        """Realtime: a command still missing at the latch deadline is held (counted)."""
-        if self.loop.pending:
-            self._emit(self.loop.deadline(self.wall.now().nanoseconds, time.monotonic()))
 
     def _housekeeping(self) -> None:
         """Lockstep: re-send x_0 until the first command; trip the watchdog when one is late."""

@@ -174,12 +174,13 @@ def test_status_follows_the_contract_labels():
                       'time': 1.0 / RATE}
 
 
-def _late_commands_run(n: int, late: set, latch_delay_ns: int, lost: set = frozenset()):
+def _late_commands_run(n: int, late: set, latch_delay_ns: int, lost: set = frozenset(),
+                       too_late: set = frozenset()):
     """
-    Close the realtime loop with debc; the commands of the steps in late arrive after the tick.
+    Close the realtime loop with debc, ticks 50 us after the grid instants, a 0.5 ms deadline.
 
-    A late command comes 0.3 ms after its grid instant (before a 0.5 ms deadline); one in
-    lost never comes. Returns the published x and the plant.
+    The command of a step in late comes 0.3 ms after the next tick (before the deadline), one in
+    too_late 0.7 ms after it (past the deadline), one in lost never. Returns x and the plant.
     """
     ctl = make_controller('debc', 1.0 / RATE)
     ref = SinusoidReference()
@@ -190,19 +191,17 @@ def _late_commands_run(n: int, late: set, latch_delay_ns: int, lost: set = froze
     xs = [first.x]
     for k in range(n):
         u = ctl.update(k * (1.0 / RATE), x, ref(k * (1.0 / RATE)))
-        now = k * 1e-3
-        if k not in late and k not in lost:
-            plant.on_command(u, now=now)
-        (step,) = plant.tick(grid + PERIOD_NS + 50_000, now=now + 1e-3).states
+        tick = k * 1e-3 + 1e-3    # monotonic s of the tick that follows the state
+        if k not in late | lost | too_late:
+            plant.on_command(u, now=tick - 4e-4)
+        (step,) = plant.tick(grid + PERIOD_NS + 50_000, now=tick).states
         grid = step.stamp_ns
         if k in late:
             assert plant.pending
-            plant.deadline(grid + 200_000, now=now + 1.2e-3)   # not yet due: still waiting
-            assert plant.pending
-            plant.on_command(u, now=now + 1.3e-3)
+            plant.on_command(u, now=tick + 3e-4)
             assert not plant.pending
-        plant.deadline(grid + latch_delay_ns, now=now + 1.5e-3)
-        assert not plant.pending
+        elif k in too_late:
+            plant.on_command(u, now=tick + 7e-4)
         x = step.x
         xs.append(x)
     return np.array(xs), plant
@@ -243,16 +242,23 @@ def test_without_a_latch_delay_a_late_command_is_held_one_period_more():
     assert not np.array_equal(xs[52], sim.x[52])
 
 
-def test_a_command_that_misses_the_deadline_holds_the_previous_one_counted():
+@pytest.mark.parametrize('kind', ['lost', 'too_late'])
+def test_a_command_that_misses_the_deadline_holds_the_previous_one_counted(kind):
+    """Two commands in a row miss the deadline: the period is held, counted once each."""
     n = 120
-    xs, plant = _late_commands_run(n, late=set(), latch_delay_ns=500_000, lost={40, 41})
-    assert plant.counts['held_commands'] == 2 and plant.counts['commands'] == n - 2
+    missing = {40, 41}
+    xs, plant = _late_commands_run(n, late=set(), latch_delay_ns=500_000,
+                                   **{kind: missing})
+    # Lost: both periods hold u(x_39). Too late: the first holds u(x_39); the second takes
+    # u(x_40), which came after its own deadline and before the next tick (the newest command).
+    assert plant.counts['held_commands'] == (2 if kind == 'lost' else 1)
+    assert plant.counts['commands'] == (n - 2 if kind == 'lost' else n)
     sim = simulate('debc', 'disturbed', duration=n / RATE, rate=RATE, delay_steps=1)
     np.testing.assert_array_equal(xs[:42], sim.x[:42])
     assert not np.array_equal(xs[42], sim.x[42])
 
 
-def test_the_watchdog_trips_at_the_deadline_when_commands_stop():
+def test_the_watchdog_trips_at_the_tick_when_commands_stop():
     plant = loop(False, latch_delay_ns=500_000)
     (first,) = plant.tick(START_NS + PERIOD_NS + 50_000, now=0.0).states
     plant.on_command((1.0, 2.0), now=0.0)
@@ -260,26 +266,24 @@ def test_the_watchdog_trips_at_the_deadline_when_commands_stop():
     for k in range(1, 200):
         grid += PERIOD_NS
         plant.tick(grid + 50_000, now=k * 1e-3)
-        plant.deadline(grid + 500_000, now=k * 1e-3 + 4e-4)
         if plant.state != PlantState.RUNNING:
             break
     assert plant.state == PlantState.COMMAND_TIMEOUT and not plant.pending
-    assert plant.latched == SAFE_INPUT and 0.1 < k * 1e-3 + 4e-4 <= 0.102
+    assert plant.latched == SAFE_INPUT and k == 101
 
 
-def test_a_deadline_that_passes_unseen_is_taken_at_the_next_tick():
+def test_a_wait_with_no_command_is_settled_as_held_at_the_next_tick():
     plant = loop(False, latch_delay_ns=500_000)
     (first,) = plant.tick(START_NS + PERIOD_NS + 50_000, now=0.0).states
     plant.on_command((1.0, 2.0), now=0.0)
     grid = first.stamp_ns + PERIOD_NS
     plant.tick(grid + 50_000, now=1e-3)
-    plant.tick(grid + PERIOD_NS + 50_000, now=1e-3)
-    assert plant.latched == (1.0, 2.0) and plant.pending
-    # The first tick latched the fresh command; the second found none: it waits, and the
-    # lateness of the first deadline was settled as a held command.
-    assert plant.counts['held_commands'] == 0
-    plant.tick(grid + 2 * PERIOD_NS + 50_000, now=2e-3)
-    assert plant.counts['held_commands'] == 1
+    assert plant.latched == (1.0, 2.0) and not plant.pending
+    plant.tick(grid + PERIOD_NS + 50_000, now=2e-3)
+    assert plant.pending and plant.counts['held_commands'] == 0
+    plant.tick(grid + 2 * PERIOD_NS + 50_000, now=3e-3)
+    assert plant.pending and plant.counts['held_commands'] == 1
+    assert plant.latched == (1.0, 2.0)
 
 
 def test_a_latch_delay_of_a_period_or_more_is_refused():

@@ -22,8 +22,9 @@ the nodes run, called with ``ops=ARRAY``, so run i of a batch is ``simulate`` of
 timing (see debc_ros.core.simulator), same operations in the same order.
 
 Per run: the six plant coefficients (mass and gravity are shared), the disturbance (one of a few
-shapes times a per-run scale), and rate, delay_steps, substeps and duration (runs with equal
-values are stepped together). A run whose command turns non-finite or whose plant leaves the
+shapes times a per-run scale), the law's numeric gains (a tuner evaluates many candidates in one
+batch), and rate, delay_steps, substeps and duration (runs with equal values are stepped
+together). A run whose command turns non-finite or whose plant leaves the
 model's domain stops there, as in ``simulate``, with the same message and its time; the others go
 on. One PlantLimits holds for every run of a batch: the applied input saturates and the end stops
 act as in ``simulate(limits=...)``, and the law is told the same limits. Metrics are accumulated
@@ -343,14 +344,21 @@ def simulate_batch(controller: str, plants: Sequence[ArmParameters] | Mapping[st
     plants: ArmParameters per run, or a mapping coefficient -> number or (N,) array (the rest
     from TRUE_PARAMETERS). case: a case name or disturbance for all runs, or one per run.
     disturbance_scale, duration (s), rate (Hz), delay_steps and substeps: a number or (N,).
-    limits: end stops and current limits of every arm, told to the law as well.
+    gains: overrides of the preset; a float gain given as an (N,) numpy array is per run (run i
+    uses gains[name][i]). limits: end stops and current limits of every arm, told to the law.
     """
     if case is None or isinstance(case, str) or callable(case):
         cases_in = None
     else:
         cases_in = list(case)
+    gains = dict(gains or {})
+    per_run = {name: np.asarray(v) for name, v in gains.items() if isinstance(v, np.ndarray)}
     n = _size(plants, size, disturbance_scale, duration, rate, delay_steps, substeps,
-              cases_in if cases_in is not None else 0)
+              cases_in if cases_in is not None else 0, *per_run.values())
+    for name, v in per_run.items():
+        if v.shape != (n,):
+            msg = f'gain {name} per run must have one value per run ({n}), got shape {v.shape}'
+            raise ValueError(msg)
     arms = ArmBatch.build(plants, n)
     if len(arms) != n:
         msg = f'got {len(arms)} plants for {n} runs'
@@ -401,17 +409,19 @@ def simulate_batch(controller: str, plants: Sequence[ArmParameters] | Mapping[st
     for key in groups:
         members = np.flatnonzero(np.all(keys == key, axis=1))
         rate_g, duration_g = float(key[0]), float(key[1])
-        ctl = make_controller(controller, 1.0 / rate_g, preset, model, limits, **(gains or {}))
+        group_gains = {name: v[members] for name, v in per_run.items()}
+        ctl = make_controller(controller, 1.0 / rate_g, preset, model, limits,
+                              **{**gains, **group_gains})
         _run_group(ctl, members, arms.take(members), disturbance.take(members), rate_g,
                    duration_g, int(key[2]), int(key[3]), x0, reference, transient, result,
-                   limits)
+                   limits, group_gains)
     return result
 
 
 def _run_group(ctl, members: np.ndarray, plant: ArmBatch, disturbance: _Disturbance,
                rate: float, duration: float, delay_steps: int, substeps: int, x0: tuple,
                reference, transient: float, result: BatchResult,
-               limits: PlantLimits = UNLIMITED) -> None:
+               limits: PlantLimits = UNLIMITED, per_run: dict | None = None) -> None:
     """Step the runs that share rate, duration, delay and substeps; fill their results."""
     limited = limits != UNLIMITED
     period = 1.0 / rate
@@ -447,9 +457,14 @@ def _run_group(ctl, members: np.ndarray, plant: ArmBatch, disturbance: _Disturba
         metrics_parts.append((idx, sums.take(positions).metrics(samples[idx], k_steady, period,
                                                                 transient)))
 
+    per_run = dict(per_run or {})
+
     def compact(keep: np.ndarray) -> None:
-        nonlocal active, x, state, pending, plant, disturbance, sums
+        nonlocal active, x, state, pending, plant, disturbance, sums, per_run
         finish(np.flatnonzero(~keep))
+        if per_run:
+            per_run = {name: v[keep] for name, v in per_run.items()}
+            ctl.set_gains(**per_run)
         active = active[keep]
         x = _take(x, keep)
         state = _take(state, keep)

@@ -16,7 +16,8 @@
 One schema for tunable values: name, default, description, range, runtime mutability.
 
 Controllers, the simulator and the ROS nodes all read their parameters from these specs, so a
-range or a description is written once.
+range or a description is written once. A float parameter may also be a 1-D numpy array, one
+value per closed loop of a batch (debc_ros.core.batch), each checked as the number would be.
 """
 
 from __future__ import annotations
@@ -24,6 +25,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 from typing import Any, Iterable, Mapping
+
+import numpy as np
 
 
 class ParameterError(ValueError):
@@ -48,6 +51,8 @@ class ParamSpec:
         kind = type(self.default)
         if kind is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
+        if kind is float and isinstance(value, np.ndarray):
+            return self._validate_per_run(value)
         if kind is list and self.of is str:
             if not isinstance(value, (list, tuple)) or \
                     not all(isinstance(v, str) and v for v in value):
@@ -71,6 +76,17 @@ class ParamSpec:
         if kind in (int, float):
             self._check_number(value)
         return value
+
+    def _validate_per_run(self, values: np.ndarray) -> np.ndarray:
+        if values.ndim != 1 or not np.issubdtype(values.dtype, np.number) \
+                or np.issubdtype(values.dtype, np.complexfloating):
+            msg = (f'{self.name} per run must be a 1-D array of real numbers, got shape '
+                   f'{values.shape} of {values.dtype}')
+            raise ParameterError(msg)
+        values = values.astype(float)
+        for v in values:
+            self._check_number(float(v))
+        return values
 
     def _check_number(self, value: float) -> None:
         if not math.isfinite(value):

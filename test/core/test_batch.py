@@ -162,3 +162,48 @@ def test_metrics_only_by_default_and_plants_are_checked():
         simulate_batch('smc', {'alpha_x': [0.4]}, duration=0.1)
     with pytest.raises(ValueError, match='unknown controller'):
         simulate_batch('pid', {'alpha_m': [0.4]}, duration=0.1)
+
+
+# Per-run gains of every law, drawn around its preset; computed torque diverges on some runs.
+PER_RUN_GAINS = {
+    'debc': {'k1': (20.0, 60.0), 'k2': (200.0, 900.0), 'q22': (1.0, 5.0), 'gamma': (1e5, 5e5)},
+    'smc': {'lambda1': (5.0, 30.0), 'phi_b': (0.01, 0.2), 'ell_b': (0.01, 0.1), 'eta': (0.5, 5.0)},
+    'adaptive': {'k1': (10.0, 40.0), 'observer_gain': (5.0, 100.0), 'gamma_input': (0.01, 1.0)},
+    'computed_torque': {'k1': (12.0, 20.0), 'k2': (50.0, 80.0)},
+}
+
+
+@pytest.mark.parametrize('name', NAMES)
+@pytest.mark.parametrize('limits', [None, TIGHT])
+def test_per_run_gains_every_run_equals_simulate_exactly(name, limits):
+    n = 5
+    rng = np.random.default_rng(21)
+    gains = {k: rng.uniform(lo, hi, n) for k, (lo, hi) in PER_RUN_GAINS[name].items()}
+    plants = _plants(n, seed=13)
+    kw = {} if limits is None else {'limits': limits}
+    batch = simulate_batch(name, plants, 'disturbed', duration=0.8, delay_steps=1, gains=gains,
+                           record=True, **kw)
+    for i in range(n):
+        own = {k: float(v[i]) for k, v in gains.items()}
+        sim = simulate(name, 'disturbed', duration=0.8, delay_steps=1, gains=own,
+                       plant=batch.plants.arm(i), **kw)
+        alone = simulate_batch(name, {c: [plants[c][i]] for c in COEFFICIENTS}, 'disturbed',
+                               duration=0.8, delay_steps=1, gains=own, **kw)
+        assert batch.failure[i] == sim.failure
+        rec = batch.records[i]
+        # Same operations in the same order: identical states and inputs, not merely close.
+        np.testing.assert_array_equal(rec.x, sim.x)
+        np.testing.assert_array_equal(rec.u, sim.u)
+        np.testing.assert_array_equal(rec.diagnostics, sim.diagnostics)
+        # Metrics are sums in stepping order: equal to the run alone; to simulate's up to order.
+        assert batch.metrics_of(i) == alone.metrics_of(0)
+        assert_same_run(batch, i, sim)
+    if name == 'computed_torque' and limits is None:
+        assert any(batch.failure) and not all(batch.failure)
+
+
+def test_per_run_gains_are_checked_per_run():
+    with pytest.raises(ValueError, match='one value per run'):
+        simulate_batch('smc', size=3, duration=0.01, gains={'lambda1': np.ones(2)})
+    with pytest.raises(ValueError, match=r'lambda1=-1\.0 is below its minimum'):
+        simulate_batch('smc', size=2, duration=0.01, gains={'lambda1': np.array([1.0, -1.0])})

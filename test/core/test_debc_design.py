@@ -15,10 +15,11 @@
 """The design facts docs/derivation.md states, checked."""
 
 from debc_ros.core.controllers import make_controller
-from debc_ros.core.controllers.debc import B, correction_gain, equation_27_real_roots, \
-    lyapunov_p, PAPER_K_O, PAPER_P, tracking_matrix
+from debc_ros.core.controllers.debc import B, correction_gain, correction_row, \
+    equation_27_real_roots, lyapunov_p, lyapunov_row, PAPER_K_O, PAPER_P, tracking_matrix
 import numpy as np
 import pytest
+import scipy.linalg
 
 
 def test_printed_p_is_the_lyapunov_solution():
@@ -130,3 +131,20 @@ def test_tuned_preset_bandwidth_and_sparse_correction():
         assert abs(joint['K_o'][0]) < 1e-6
     paper = make_controller('debc', 1e-3, preset='paper').design
     assert paper[0]['K_o'] == PAPER_K_O
+
+
+@pytest.mark.parametrize('k1,k2,q11,q22,gamma', DESIGNS)
+def test_closed_form_design_is_the_lyapunov_solution(k1, k2, q11, q22, gamma):
+    p = lyapunov_p(k1, k2, np.diag([q11, q22]))
+    p11, p21, p22 = lyapunov_row(k1, k2, q11, q22)
+    np.testing.assert_allclose([[p11, p21], [p21, p22]], p, rtol=1e-12)
+    np.testing.assert_allclose([correction_row(k1, k2, p21, p22, gamma)],
+                               correction_gain(k1, k2, p, gamma), rtol=1e-9, atol=1e-9 * gamma)
+
+
+@pytest.mark.parametrize('gain', [0.5, 20.0, 300.0])
+def test_adaptive_observer_p_is_the_lyapunov_solution(gain):
+    a_k = np.array([[-gain, 1.0], [0.0, -gain]])
+    p = scipy.linalg.solve_continuous_lyapunov(a_k.T, -np.eye(2))
+    law = make_controller('adaptive', 1e-3, observer_gain=gain)
+    np.testing.assert_allclose([law._p21, law._p22], [p[1, 0], p[1, 1]], rtol=1e-12)

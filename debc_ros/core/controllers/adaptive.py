@@ -46,8 +46,6 @@ from debc_ros.core.controllers.computed_torque import inverse_dynamics, TRACKING
 from debc_ros.core.ops import Ops, SCALAR
 from debc_ros.core.params import ParamSpec
 from debc_ros.core.reference import ReferenceSample
-import numpy as np
-import scipy.linalg
 
 _NAMES = ('alpha_s', 'alpha_f', 'alpha_m', 'k_s', 'k_f', 'k_m')
 
@@ -77,10 +75,10 @@ class AdaptiveObserver(Controller):
 
     def configure(self) -> None:
         g = self.gains
+        # P of A_k^T P + P A_k = -I in closed form (numbers, or arrays of one gain per run).
         lo = g['observer_gain']
-        a_k = np.array([[-lo, 1.0], [0.0, -lo]])
-        p = scipy.linalg.solve_continuous_lyapunov(a_k.T, -np.eye(2))
-        self._p21, self._p22 = float(p[1, 0]), float(p[1, 1])
+        self._p21 = 1.0 / (4.0 * lo * lo)
+        self._p22 = (1.0 + 1.0 / (2.0 * lo * lo)) / (2.0 * lo)
         self._rates = (g['gamma_stiffness'], g['gamma_friction'], g['gamma_input'])
         b = DEFAULT_BOUNDS
         self._box = (b.alpha_s, b.alpha_f, b.alpha_m, b.k_s, b.k_f, b.k_m)

@@ -44,7 +44,7 @@ from typing import NamedTuple
 
 from debc_ros.core.controllers.base import Controller, DEFAULT_BOUNDS, JointLoop, LawStep, State
 from debc_ros.core.controllers.computed_torque import TRACKING_GAINS
-from debc_ros.core.ops import Ops, SCALAR
+from debc_ros.core.ops import ARRAY, Ops, SCALAR
 from debc_ros.core.params import ParamSpec
 from debc_ros.core.reference import ReferenceSample
 import numpy as np
@@ -93,6 +93,29 @@ def estimator_bandwidth(k_o: np.ndarray) -> float:
     return float((k_o @ B)[0, 0])
 
 
+def lyapunov_row(k_rate, k_pos, q11, q22) -> tuple:
+    """
+    Return (p11, p21, p22) of P with A_d^T P + P A_d = -diag(q11, q22), in closed form.
+
+    Numbers or arrays alike, so a batch designs one P per run with the operations of one law.
+    """
+    p21 = q11 / (2.0 * k_pos)
+    p22 = (q11 / k_pos + q22) / (2.0 * k_rate)
+    return k_rate * p21 + k_pos * p22, p21, p22
+
+
+def correction_row(k_rate, k_pos, p21, p22, gamma) -> tuple:
+    """Return K_o = -gamma B^T P A_d^-1 = (gamma / k_pos) [k_rate p21 - k_pos p22, p21]."""
+    return gamma * (k_rate * p21 - k_pos * p22) / k_pos, gamma * p21 / k_pos
+
+
+def _require_positive(gains: dict, why: str, names=('k1', 'k2', 'k3', 'k4')) -> None:
+    for name in names:
+        if np.any(np.asarray(gains[name]) <= 0.0):
+            msg = f'debc needs {name} > 0 {why}, got {gains[name]!r}'
+            raise ValueError(msg)
+
+
 # Section 5.3 as printed. P is the Lyapunov solution for k = 16, 64 and Q = 60 I (rounded);
 # K_o does not solve (27); gamma is not printed and 1 is implied by (25).
 PAPER_P = [129.375, 0.4687, 1.9043]
@@ -100,7 +123,7 @@ PAPER_K_O = [62.083, 8.11]
 
 
 class DebcJoint(NamedTuple):
-    """The constants of one joint's law, derived from the gains by configure."""
+    """The constants of one joint's law, derived from the gains by configure (or arrays)."""
 
     k_rate: float   # k_p_dot of (19) (1/s)
     k_pos: float    # k_p of (19) (1/s^2)
@@ -108,8 +131,7 @@ class DebcJoint(NamedTuple):
     gp22: float     # gamma P[1, 1]: estimator integrator gain on e_dot
     k_e: float      # K_o[0]: correction on e
     k_e_dot: float  # K_o[1]: correction on e_dot
-    p: np.ndarray   # P, 2 x 2
-    k_o: np.ndarray  # K_o, 1 x 2
+    p: tuple        # P as (p11, p21, p22)
     k_aw: float     # back-calculation gain min(K_o B, 1/period) (1/s)
 
 
@@ -149,28 +171,29 @@ class Debc(Controller):
 
     def configure(self) -> None:
         g = self.gains
+        # Gains may be arrays of one value per run (a batch): the design is closed-form.
+        ops = ARRAY if any(isinstance(v, np.ndarray) for v in g.values()) else SCALAR
         joints = []
-        q = np.diag([g['q11'], g['q22']])
         for k_rate, k_pos in ((g['k1'], g['k2']), (g['k3'], g['k4'])):
             if g['p']:
                 if len(g['p']) != 3:
                     msg = f'p must have 3 elements [p11, p12, p22], got {len(g["p"])}'
                     raise ValueError(msg)
-                p11, p12, p22 = g['p']
-                p = np.array([[p11, p12], [p12, p22]])
+                p = tuple(g['p'])
             else:
-                p = lyapunov_p(k_rate, k_pos, q)
+                _require_positive(g, 'to solve P from Q')
+                p = lyapunov_row(k_rate, k_pos, g['q11'], g['q22'])
             if g['k_o']:
                 if len(g['k_o']) != 2:
                     msg = f'k_o must have 2 elements [k_e, k_e_dot], got {len(g["k_o"])}'
                     raise ValueError(msg)
-                k_o = np.array([g['k_o']])
+                k_e, k_e_dot = g['k_o']
             else:
-                k_o = correction_gain(k_rate, k_pos, p, g['gamma'])
-            k_aw = min(max(float(k_o[0, 1]), 0.0), 1.0 / self.period)
-            joints.append(DebcJoint(k_rate, k_pos, float(g['gamma'] * p[1, 0]),
-                                    float(g['gamma'] * p[1, 1]), float(k_o[0, 0]),
-                                    float(k_o[0, 1]), p, k_o, k_aw))
+                _require_positive(g, 'for K_o of the design equation', ('k2', 'k4'))
+                k_e, k_e_dot = correction_row(k_rate, k_pos, p[1], p[2], g['gamma'])
+            k_aw = ops.clip(k_e_dot, 0.0, 1.0 / self.period)
+            joints.append(DebcJoint(k_rate, k_pos, g['gamma'] * p[1], g['gamma'] * p[2], k_e,
+                                    k_e_dot, p, k_aw))
         self._joints = tuple(joints)
         # The effort limits the back-calculation saturates against; None: the paper's estimator.
         self._effort = self.limits.effort if g['anti_windup'] else None
@@ -180,9 +203,10 @@ class Debc(Controller):
 
     @property
     def design(self) -> list[dict]:
-        """P, K_o and the estimator bandwidth per joint, for reports and checks."""
-        return [{'P': j.p.tolist(), 'K_o': j.k_o.ravel().tolist(),
-                 'bandwidth': estimator_bandwidth(j.k_o)} for j in self._joints]
+        """P, K_o and the estimator bandwidth per joint, for reports and checks (scalar gains)."""
+        return [{'P': [[float(j.p[0]), float(j.p[1])], [float(j.p[1]), float(j.p[2])]],
+                 'K_o': [float(j.k_e), float(j.k_e_dot)], 'bandwidth': float(j.k_e_dot)}
+                for j in self._joints]
 
     def restart(self, state, x, ref, u_prev=None, ops: Ops = SCALAR) -> DebcState:
         if u_prev is None:

@@ -328,18 +328,23 @@ class SweepResult:
 class Progress:
     """A bar rewritten in place on a terminal; a line per tenth otherwise."""
 
-    def __init__(self, total: int, stream=sys.stderr) -> None:
+    def __init__(self, total: int, stream=sys.stderr, label: str = 'sweep',
+                 unit: str = 'runs') -> None:
         self.total, self.stream, self.start = total, stream, time.monotonic()
+        self.label, self.unit = label, unit
         self.tty = stream.isatty()
         self._tenth = -1
+        self._width = 0
 
-    def update(self, done: int) -> None:
+    def update(self, done: int, note: str = '') -> None:
         elapsed = time.monotonic() - self.start
         fraction = done / self.total if self.total else 1.0
         bar = '#' * int(30 * fraction)
-        text = f'sweep [{bar:<30}] {done}/{self.total} runs, {elapsed:.1f} s'
+        text = (f'{self.label} [{bar:<30}] {done}/{self.total} {self.unit}, {elapsed:.1f} s'
+                + (f' {note}' if note else ''))
         if self.tty:
-            self.stream.write('\r' + text)
+            self.stream.write('\r' + text.ljust(self._width))
+            self._width = max(self._width, len(text))
         elif int(10 * fraction) != self._tenth:
             self._tenth = int(10 * fraction)
             self.stream.write(text + '\n')

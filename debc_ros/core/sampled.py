@@ -32,7 +32,7 @@ there.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import itertools
 from typing import Callable
 
@@ -109,10 +109,33 @@ def spectral_radius(loop: JointLoop, period: float, delay_steps: int,
     """Largest spectral radius over the gain interval and the gain where it occurs."""
     lo, hi = loop.gain_range
     gains = np.unique(np.concatenate([np.geomspace(lo, hi, samples), [lo, hi]]))
-    radii = [max(abs(np.linalg.eigvals(discrete_loop(loop, g, period, delay_steps))))
-             for g in gains]
+    # One stacked eigenvalue call: a tuner checks thousands of candidate loops.
+    loops = np.stack([discrete_loop(loop, g, period, delay_steps) for g in gains])
+    radii = np.abs(np.linalg.eigvals(loops)).max(axis=1)
     k = int(np.argmax(radii))
     return float(radii[k]), float(gains[k])
+
+
+def feedforward_input(plant, reference: Callable[[float], ReferenceSample], times: np.ndarray,
+                      disturbance: Callable[[float], tuple[float, float]] | None = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Return u1, u2 (A) that make the arm follow the reference exactly at the given times (s).
+
+    The inverse dynamics of (28)-(29) along q_d(t) for ``plant`` (anything with ArmParameters'
+    fields), with the disturbance d(t) it must cancel (none by default): the input a perfect
+    tracker would need.
+    """
+    samples = [reference(float(t)) for t in times]
+    q = np.array([r.q for r in samples]).reshape(-1, 2)
+    q_dot = np.array([r.q_dot for r in samples]).reshape(-1, 2)
+    q_ddot = np.array([r.q_ddot for r in samples]).reshape(-1, 2)
+    if disturbance is not None:
+        q_ddot = q_ddot + np.array([disturbance(float(t)) for t in times]).reshape(-1, 2)
+    x = (q[:, 0], q_dot[:, 0], q[:, 1], q_dot[:, 1])
+    p = plant
+    return inverse_dynamics(p.mass, p.gravity, p.alpha_m, p.alpha_s, p.alpha_f, p.k_m, p.k_s,
+                            p.k_f, x, q_ddot[:, 0], q_ddot[:, 1], np.sin(x[0]), np.cos(x[0]))
 
 
 def feedforward_peak(controller: Controller, reference: Callable[[float], ReferenceSample],
@@ -125,19 +148,13 @@ def feedforward_peak(controller: Controller, reference: Callable[[float], Refere
     disturbance, for every corner of the stated intervals of the coefficients (the input is
     linear in stiffness and friction and inverse in the input gain, so a corner is the worst).
     """
-    steps = max(1, int(round(horizon / period)))
-    samples = [reference(k * period) for k in range(steps)]
-    q = np.array([r.q for r in samples])
-    q_dot = np.array([r.q_dot for r in samples])
-    q_ddot = np.array([r.q_ddot for r in samples])
-    x = (q[:, 0], q_dot[:, 0], q[:, 1], q_dot[:, 1])
-    sin_phi, cos_phi = np.sin(x[0]), np.cos(x[0])
-    m = controller.model
+    times = np.arange(max(1, int(round(horizon / period)))) * period
     peak = [0.0, 0.0]
     for gain, stiff, fric in itertools.product((0, 1), repeat=3):
-        u = inverse_dynamics(m.mass, m.gravity, bounds.alpha_m[gain], bounds.alpha_s[stiff],
-                             bounds.alpha_f[fric], bounds.k_m[gain], bounds.k_s[stiff],
-                             bounds.k_f[fric], x, q_ddot[:, 0], q_ddot[:, 1], sin_phi, cos_phi)
+        corner = replace(controller.model, alpha_m=bounds.alpha_m[gain],
+                         alpha_s=bounds.alpha_s[stiff], alpha_f=bounds.alpha_f[fric],
+                         k_m=bounds.k_m[gain], k_s=bounds.k_s[stiff], k_f=bounds.k_f[fric])
+        u = feedforward_input(corner, reference, times)
         peak = [max(peak[j], float(np.max(np.abs(u[j])))) for j in range(2)]
     return peak[0], peak[1]
 

@@ -28,6 +28,7 @@ console_scripts = [
     'replay = debc_ros.nodes.replay:main',
     'sweep = debc_ros.sweep:main',
     'trajectory_generator = debc_ros.nodes.trajectory_generator:main',
+    'tune = debc_ros.tune:main',
 ]
 
 setup(

@@ -1,0 +1,367 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+One tuning problem for every law: the same objective, constraints and plants (docs/tuning.md).
+
+A comparison of laws means little if one was tuned with care and the others were not. Here each
+law is tuned over its own knobs (SPACES) against the same cost:
+
+- objective: the disturbed case's steady RMS error, phi over the reference amplitude (pi/2 rad)
+  plus ell over its amplitude (0.2 m), averaged over training plants drawn uniformly from
+  ModelBounds (the uncertainty every law is designed for), 5 s at 1 kHz with one sample of
+  command delay; a failed run costs FAILURE_COST;
+- constraints: the sampled-data loop is robustly stable over ModelBounds (check_loop at the start
+  from rest and along the reference); on the paper's true arm the input's total variation per
+  second is at most VARIATION_FACTOR times that of the ideal input, the one a perfect tracker
+  needs (no law wins by chattering); optionally the steady peak input is within effort limits.
+
+A candidate that breaks a constraint costs INFEASIBLE (UNSTABLE if not robustly stable, then it
+is not simulated) plus how far it is off, so every feasible candidate beats every infeasible one
+and among infeasible ones the nearer wins: the feasibility rules of constrained evolution, as one
+number an optimiser minimises. Everything here is a function of its arguments, so a Dask worker
+computes the same costs as this process (debc_ros.tune).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+from typing import Any, Callable, Mapping, Sequence
+
+from debc_ros.core.batch import COEFFICIENTS, simulate_batch
+from debc_ros.core.controllers import DEFAULT_BOUNDS, DEFAULT_PRESET, make_controller, \
+    ModelBounds, REGISTRY
+from debc_ros.core.disturbance import disturbance_case
+from debc_ros.core.metrics import compute_metrics
+from debc_ros.core.model import TRUE_PARAMETERS
+from debc_ros.core.reference import SinusoidReference
+from debc_ros.core.reproduction import TRACKS_WELL
+from debc_ros.core.sampled import check_loop, feedforward_input
+from debc_ros.core.simulator import REST_AT_START
+import numpy as np
+
+__all__ = ['Evaluation', 'Knob', 'SearchSpace', 'SPACES', 'TuningProblem', 'draw_plants',
+           'evaluate', 'ideal_variation', 'robust_radius', 'run_costs', 'stack_gains',
+           'summarize_test_set']
+
+RATE = 1000.0               # Hz, the controller rate of every tuning run
+DELAY_STEPS = 1             # samples of command delay (separate ROS processes in real time)
+DURATION = 5.0              # s per run
+TRANSIENT = 1.0             # s; steady metrics use t >= TRANSIENT
+CASE = 'disturbed'
+_REFERENCE = SinusoidReference()
+#: Error scales of the objective: the reference amplitudes (rad, m).
+ERROR_SCALES = (_REFERENCE.phi.amplitude, _REFERENCE.ell.amplitude)
+#: Cost of a failed run, in objective units (an error of one amplitude on both joints costs 2).
+FAILURE_COST = 10.0
+#: The input's total variation on the true arm may be at most this times the ideal input's.
+VARIATION_FACTOR = 1.5
+#: Base costs of infeasible candidates; the violation is added, so nearer ranks first.
+INFEASIBLE = 1.0e3
+UNSTABLE = 2.0e3
+#: Instants (s) of the reference along which the loop is checked, besides the start from rest.
+CHECK_TIMES = tuple(0.1 * k for k in range(10))
+
+
+@dataclass(frozen=True)
+class Knob:
+    """One search variable in its unit; searched in log10 when its range spans decades."""
+
+    name: str
+    low: float
+    high: float
+    unit: str
+    log: bool = True
+
+    @property
+    def bounds(self) -> tuple[float, float]:
+        """Range of the optimiser's coordinate: log10 of the value, or the value."""
+        if self.log:
+            return math.log10(self.low), math.log10(self.high)
+        return self.low, self.high
+
+    def value(self, coordinate: float) -> float:
+        return 10.0 ** float(coordinate) if self.log else float(coordinate)
+
+    def coordinate(self, value: float) -> float:
+        return math.log10(value) if self.log else float(value)
+
+
+@dataclass(frozen=True)
+class SearchSpace:
+    """A law's knobs, how they set its gains, and the knob values of its default preset."""
+
+    law: str
+    knobs: tuple[Knob, ...]
+    to_gains: Callable[[Mapping[str, float]], dict[str, float]]
+    preset_point: Mapping[str, float]
+    why: str
+
+    @property
+    def bounds(self) -> list[tuple[float, float]]:
+        return [k.bounds for k in self.knobs]
+
+    def values(self, coordinates: Sequence[float]) -> dict[str, float]:
+        """Knob values of one point of the optimiser's coordinates."""
+        return {k.name: k.value(c) for k, c in zip(self.knobs, coordinates)}
+
+    def coordinates(self, values: Mapping[str, float]) -> list[float]:
+        return [k.coordinate(values[k.name]) for k in self.knobs]
+
+    def gains(self, values: Mapping[str, float]) -> dict[str, Any]:
+        """Every ParamSpec of the law: its default preset, overlaid with what the knobs set."""
+        cls = REGISTRY[self.law]
+        base = {s.name: s.default for s in cls.PARAMETERS}
+        base.update(cls.PRESETS[DEFAULT_PRESET[self.law]])
+        base.update(self.to_gains(values))
+        return base
+
+
+def _double_pole(w_phi: float, w_ell: float) -> dict[str, float]:
+    """PD gains with a double pole at -w per joint (rad/s), as the DEBC preset is built."""
+    return {'k1': 2.0 * w_phi, 'k2': w_phi * w_phi, 'k3': 2.0 * w_ell, 'k4': w_ell * w_ell}
+
+
+def _debc_gains(v: Mapping[str, float]) -> dict[str, float]:
+    # Q = diag(w^2, 3) puts K_o on e_dot only for a double pole (q22 = q11 (k1^2 - k2) / k2^2),
+    # and gamma = 2 lambda w^2 makes the phi estimator's bandwidth gamma q11 / (2 k2^2) = lambda.
+    w = v['w_phi']
+    return {**_double_pole(w, v['w_ell']), 'q11': w * w, 'q22': 3.0,
+            'gamma': 2.0 * v['lambda'] * w * w}
+
+
+_POLE = (4.0, 400.0)  # rad/s: tracking double-pole range of the laws built on a PD loop
+
+SPACES = {
+    'debc': SearchSpace(
+        'debc',
+        (Knob('w_phi', *_POLE, 'rad/s'), Knob('w_ell', *_POLE, 'rad/s'),
+         Knob('lambda', 10.0, 3000.0, '1/s')),
+        _debc_gains, {'w_phi': 24.0, 'w_ell': 24.0, 'lambda': 400.0},
+        'tracking double poles per joint and the estimator bandwidth on phi (Q and gamma '
+        "shared by both joints, as the law has them; ell's bandwidth is lambda "
+        '(w_phi / w_ell)^4), the parametrisation of the tuned preset'),
+    'smc': SearchSpace(
+        'smc',
+        (Knob('lambda1', 1.0, 400.0, '1/s'), Knob('lambda2', 1.0, 400.0, '1/s'),
+         Knob('phi_b', 1.0e-3, 0.5, 'rad'), Knob('ell_b', 1.0e-3, 0.2, 'm')),
+        lambda v: dict(v), {'lambda1': 15.0, 'lambda2': 8.0, 'phi_b': 0.05, 'ell_b': 0.02},
+        'surface slopes and boundary layers; eta and d_bound_* stay at the stated uncertainty '
+        '(they belong to the design guarantee, not to the tuning)'),
+    'adaptive': SearchSpace(
+        'adaptive',
+        (Knob('w_phi', *_POLE, 'rad/s'), Knob('w_ell', *_POLE, 'rad/s'),
+         Knob('observer_gain', 1.0, 1000.0, '1/s'),
+         Knob('gamma_stiffness', 1.0e-2, 1.0e4, '1'), Knob('gamma_friction', 1.0e-2, 1.0e4, '1'),
+         Knob('gamma_input', 1.0e-3, 1.0e3, '1')),
+        lambda v: {**_double_pole(v['w_phi'], v['w_ell']),
+                   **{k: v[k] for k in ('observer_gain', 'gamma_stiffness', 'gamma_friction',
+                                        'gamma_input')}},
+        {'w_phi': 8.0, 'w_ell': 8.0, 'observer_gain': 20.0, 'gamma_stiffness': 2.0,
+         'gamma_friction': 2.0, 'gamma_input': 0.2},
+        'tracking double poles per joint (the same range as DEBC), observer gain and the three '
+        'adaptation gains'),
+}
+
+
+def draw_plants(seed: int, count: int, bounds: ModelBounds = DEFAULT_BOUNDS
+                ) -> dict[str, np.ndarray]:
+    """
+    Arms drawn uniformly from the bounds: sample s from numpy's generator seeded [seed, s].
+
+    The draws equal those of a sweep with the same seed and the bounds as plant ranges.
+    """
+    u = np.array([np.random.default_rng([seed, s]).random(len(COEFFICIENTS))
+                  for s in range(count)]).reshape(count, len(COEFFICIENTS))
+    return {c: getattr(bounds, c)[0] + (getattr(bounds, c)[1] - getattr(bounds, c)[0]) * u[:, i]
+            for i, c in enumerate(COEFFICIENTS)}
+
+
+def ideal_variation(rate: float = RATE, duration: float = DURATION,
+                    transient: float = TRANSIENT) -> tuple[float, float]:
+    """Steady total variation per second (A/s) of the ideal input on the true arm."""
+    t = np.arange(int(round(duration * rate)) + 1) / rate
+    u = np.stack(feedforward_input(TRUE_PARAMETERS, _REFERENCE, t, disturbance_case(CASE)),
+                 axis=1)
+    q_d = np.array([_REFERENCE(float(tk)).q for tk in t])
+    return compute_metrics(t, q_d, q_d, u, transient).chattering_steady
+
+
+@dataclass(frozen=True)
+class TuningProblem:
+    """What every evaluation shares: the training arms, the ideal variation, effort limits (A)."""
+
+    train: Mapping[str, np.ndarray]
+    ideal_variation: tuple[float, float]
+    effort_limits: tuple[float, float] | None = None
+
+    @property
+    def plants(self) -> int:
+        return len(self.train['alpha_m'])
+
+
+def robust_radius(law: str, gains: Mapping[str, Any], rate: float = RATE,
+                  delay_steps: int = DELAY_STEPS) -> float:
+    """
+    Worst robust spectral radius of check_loop: at the start from rest and along the reference.
+
+    Below 1: stable on every arm of ModelBounds at these operating points. SMC's loop gain
+    depends on the state, so one operating point is not enough.
+    """
+    ctl = make_controller(law, 1.0 / rate, **gains)
+    points = [(REST_AT_START, _REFERENCE(0.0))]
+    for t in CHECK_TIMES:
+        ref = _REFERENCE(t)
+        points.append(((ref.q[0], ref.q_dot[0], ref.q[1], ref.q_dot[1]), ref))
+    worst, seen = 0.0, set()
+    for x, ref in points:
+        # A loop already checked (most laws' loops do not depend on the state) is skipped.
+        key = repr([(j.A.tolist(), j.B.tolist(), j.C.tolist(), j.D.tolist(), j.gain_range)
+                    for j in ctl.loop_model(x, ref)])
+        if key not in seen:
+            seen.add(key)
+            radius = check_loop(ctl, x, ref, 1.0 / rate, delay_steps).robust_spectral_radius
+            worst = max(worst, radius)
+    return worst
+
+
+def run_costs(metrics: Mapping[str, np.ndarray], failed: np.ndarray) -> np.ndarray:
+    """Each run's share of the objective: normalised steady RMS errors, FAILURE_COST if failed."""
+    cost = (metrics['rms_error_steady_phi'] / ERROR_SCALES[0]
+            + metrics['rms_error_steady_ell'] / ERROR_SCALES[1])
+    return np.where(failed | ~np.isfinite(cost), FAILURE_COST, cost)
+
+
+def stack_gains(gain_sets: Sequence[Mapping[str, Any]], per: int) -> dict[str, Any]:
+    """
+    Gains of a batch that runs each gain set on per consecutive runs.
+
+    A float gain that differs between the sets becomes a per-run array; any other gain must be
+    the same in every set (lists and flags cannot vary within a batch).
+    """
+    gains = {}
+    for name, value in gain_sets[0].items():
+        if all(g[name] == value for g in gain_sets):
+            gains[name] = value
+        elif isinstance(value, float):
+            gains[name] = np.repeat([float(g[name]) for g in gain_sets], per)
+        else:
+            msg = f'gain {name} must be the same in every gain set of a batch'
+            raise ValueError(msg)
+    return gains
+
+
+@dataclass
+class Evaluation:
+    """Costs of candidates and what decided them, one entry (or row) per candidate."""
+
+    cost: np.ndarray
+    objective: np.ndarray
+    radius: np.ndarray
+    variation_ratio: np.ndarray
+    peak_input: np.ndarray
+    true_failure: list = field(default_factory=list)
+
+    @classmethod
+    def concatenate(cls, parts: Sequence[Evaluation]) -> Evaluation:
+        return cls(*(np.concatenate([getattr(p, n) for p in parts])
+                     for n in ('cost', 'objective', 'radius', 'variation_ratio', 'peak_input')),
+                   [f for p in parts for f in p.true_failure])
+
+    def row(self, i: int) -> dict[str, Any]:
+        """Candidate i's numbers for a report."""
+        return {'cost': float(self.cost[i]), 'objective': float(self.objective[i]),
+                'robust_spectral_radius': float(self.radius[i]),
+                'variation_ratio': [float(v) for v in self.variation_ratio[i]],
+                'peak_input_steady': [float(v) for v in self.peak_input[i]],
+                'true_plant_failure': self.true_failure[i]}
+
+
+def evaluate(problem: TuningProblem, law: str, candidates: Sequence[Mapping[str, Any]]
+             ) -> Evaluation:
+    """
+    Cost every candidate (a full gain set) of one law; the robust ones in one batch.
+
+    The batch holds, per robustly stable candidate, the training arms and then the true arm,
+    with the candidate's gains as per-run arrays, so each run is simulate with those gains.
+    """
+    count = len(candidates)
+    radius = np.array([robust_radius(law, g) for g in candidates])
+    cost = UNSTABLE + (radius - 1.0)
+    objective = np.full(count, np.nan)
+    ratio = np.full((count, 2), np.nan)
+    peak = np.full((count, 2), np.nan)
+    failures: list = [None] * count
+    stable = np.flatnonzero(radius < 1.0)
+    if len(stable):
+        per = problem.plants + 1
+        plants = {c: np.tile(np.append(problem.train[c], getattr(TRUE_PARAMETERS, c)),
+                             len(stable)) for c in COEFFICIENTS}
+        result = simulate_batch(law, plants, CASE, duration=DURATION, rate=RATE,
+                                delay_steps=DELAY_STEPS, transient=TRANSIENT,
+                                gains=stack_gains([candidates[i] for i in stable], per))
+        runs = run_costs(result.metrics, result.failed).reshape(len(stable), per)
+        objective[stable] = runs[:, :-1].mean(axis=1)
+        true = np.arange(len(stable)) * per + per - 1
+        ideal = np.array(problem.ideal_variation)
+        for joint, name in enumerate(('phi', 'ell')):
+            ratio[stable, joint] = result.metrics[f'chattering_steady_{name}'][true] / ideal[joint]
+            peak[stable, joint] = result.metrics[f'max_input_steady_{name}'][true]
+        violation = np.maximum(ratio[stable] / VARIATION_FACTOR - 1.0, 0.0).sum(axis=1)
+        if problem.effort_limits is not None:
+            limits = np.array(problem.effort_limits)
+            violation = violation + np.maximum(peak[stable] / limits - 1.0, 0.0).sum(axis=1)
+        true_failed = result.failed[true]
+        for k, i in enumerate(stable):
+            failures[i] = result.failure[true[k]]
+        violation = np.where(true_failed | ~np.isfinite(violation), FAILURE_COST, violation)
+        cost[stable] = np.where(violation > 0.0, INFEASIBLE + violation, objective[stable])
+    return Evaluation(cost, objective, radius, ratio, peak, failures)
+
+
+def _stats(values: np.ndarray) -> dict[str, float | None]:
+    values = values[np.isfinite(values)]
+    if not len(values):
+        return {'median': None, 'p2.5': None, 'p95': None, 'p97.5': None}
+    lo, med, p95, hi = np.percentile(values, [2.5, 50.0, 95.0, 97.5])
+    return {'median': float(med), 'p2.5': float(lo), 'p95': float(p95), 'p97.5': float(hi)}
+
+
+#: The metrics a test-set summary reports, with the sweep's steady metrics.
+SUMMARY_METRICS = ('rms_error_steady_phi', 'rms_error_steady_ell', 'rms_input_steady_phi',
+                   'rms_input_steady_ell', 'chattering_steady_phi', 'chattering_steady_ell')
+
+
+def summarize_test_set(metrics: Mapping[str, np.ndarray], failed: np.ndarray,
+                       success: Mapping[str, float] | None = None) -> dict[str, Any]:
+    """
+    Summarise a law over a set of arms: median, p95 and 95 % interval of costs and metrics.
+
+    Failed runs count in the cost (FAILURE_COST) and in the failures, not in the metrics; a run
+    succeeds if it did not fail and meets the sweep's bounds (TRACKS_WELL by default).
+    """
+    failed = np.asarray(failed, dtype=bool)
+    success = dict(success or {'rms_error_steady_phi': TRACKS_WELL[0],
+                               'rms_error_steady_ell': TRACKS_WELL[1]})
+    ok = ~failed
+    for name, bound in success.items():
+        ok &= np.asarray(metrics[name] <= bound)
+    cost = run_costs(metrics, failed)
+    alive = ~failed
+    return {'plants': int(len(failed)), 'failures': int(failed.sum()),
+            'success_rate': float(ok.mean()), 'success': success,
+            'median': float(np.median(cost)), 'p95': float(np.percentile(cost, 95.0)),
+            'interval95': [float(v) for v in np.percentile(cost, [2.5, 97.5])],
+            'metrics': {m: _stats(np.asarray(metrics[m])[alive]) for m in SUMMARY_METRICS}}

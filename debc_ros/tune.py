@@ -1,0 +1,364 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+``tune --output DIR``: every law tuned by the same procedure, on a Dask cluster (docs/tuning.md).
+
+The problem (objective, constraints, search spaces) is debc_ros.core.tuning's. The optimiser is
+the same for every law: scipy's differential evolution (best1bin, seeded, no polishing) with one
+absolute population size and one number of generations, so every law gets the same number of
+evaluations. It runs vectorised: each generation's whole population is split into one task per
+Dask worker, and a task steps all its candidates on all training arms in one batch. The result
+is tested on held-out arms (another seed, the same box) and on the paper's arm, where ``simulate``
+with the tuned gains gives the reported numbers exactly. Output: DIR/tuned.json. Ctrl-C stops
+after writing the laws already finished, marked partial.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+import sys
+import time
+from typing import Any, Callable, Sequence
+
+from debc_ros.core import tuning
+from debc_ros.core.batch import COEFFICIENTS, simulate_batch
+from debc_ros.core.controllers import DEFAULT_BOUNDS
+from debc_ros.core.simulator import simulate
+from debc_ros.sweep import _client, _hold_sigint, _shut_down, Progress
+import numpy as np
+
+__all__ = ['main', 'run_tune', 'TuneSettings']
+
+LAWS = ('debc', 'smc', 'adaptive')
+#: Defaults: measured to finish within 10 minutes on two cores (docs/tuning.md).
+POPULATION = 30
+GENERATIONS = 40
+TRAIN = 16
+TEST = 200
+SEED = 0
+
+
+class OptionError(ValueError):
+    """A command-line option is refused; the message names it and says why."""
+
+
+class TuneSettings:
+    """Validated options of one tune run."""
+
+    def __init__(self, laws: Sequence[str] = LAWS, seed: int = SEED, population: int = POPULATION,
+                 generations: int = GENERATIONS, train: int = TRAIN, test: int = TEST,
+                 effort_limits: Sequence[float] | None = None) -> None:
+        unknown = [law for law in laws if law not in tuning.SPACES]
+        if unknown or not laws or len(set(laws)) != len(laws):
+            raise OptionError(f'--controllers: must be distinct names among {", ".join(LAWS)}, '
+                              f'got {",".join(laws)}')
+        for name, value, least in (('--seed', seed, 0), ('--population', population, 5),
+                                   ('--generations', generations, 1), ('--train', train, 1),
+                                   ('--test', test, 1)):
+            if value < least:
+                raise OptionError(f'{name}: must be >= {least}, got {value}')
+        if effort_limits is not None:
+            if len(effort_limits) != 2 or not all(math.isfinite(v) and v > 0.0
+                                                  for v in effort_limits):
+                raise OptionError('--effort-limits: must be two finite values > 0 (A), got '
+                                  f'{list(effort_limits)}')
+            effort_limits = (float(effort_limits[0]), float(effort_limits[1]))
+        self.laws, self.seed, self.population = tuple(laws), seed, population
+        self.generations, self.train, self.test = generations, train, test
+        self.effort_limits = effort_limits
+
+    @property
+    def train_seed(self) -> int:
+        return self.seed
+
+    @property
+    def test_seed(self) -> int:
+        """Seed of the held-out arms: never the training seed."""
+        return self.seed + 1
+
+    @property
+    def evaluations(self) -> int:
+        """Count the candidates costed per law: the start, then one per member and generation."""
+        return self.population * (self.generations + 1)
+
+    @property
+    def command(self) -> str:
+        """Return the command line that repeats this run (options at their defaults left out)."""
+        words = ['tune', '--output', 'DIR']
+        if self.laws != LAWS:
+            words += ['--controllers', ','.join(self.laws)]
+        for option, value, default in (('--seed', self.seed, SEED),
+                                       ('--population', self.population, POPULATION),
+                                       ('--generations', self.generations, GENERATIONS),
+                                       ('--train', self.train, TRAIN),
+                                       ('--test', self.test, TEST)):
+            if value != default:
+                words += [option, str(value)]
+        if self.effort_limits:
+            words += ['--effort-limits', *(f'{v:g}' for v in self.effort_limits)]
+        return ' '.join(words)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            'command': self.command, 'controllers': list(self.laws), 'seed': self.seed, 'train_seed': self.train_seed,
+            'test_seed': self.test_seed, 'train_plants': self.train, 'test_plants': self.test,
+            'population': self.population, 'generations': self.generations,
+            'evaluations_per_law': self.evaluations,
+            'optimiser': 'scipy.optimize.differential_evolution, strategy best1bin, mutation '
+                         '(0.5, 1), recombination 0.7, tol 0, polish False, vectorized, '
+                         'Latin hypercube start with the default preset as first member',
+            'case': tuning.CASE, 'rate': tuning.RATE, 'delay_steps': tuning.DELAY_STEPS,
+            'duration': tuning.DURATION, 'transient': tuning.TRANSIENT,
+            'error_scales': list(tuning.ERROR_SCALES), 'failure_cost': tuning.FAILURE_COST,
+            'variation_factor': tuning.VARIATION_FACTOR,
+            'effort_limits': list(self.effort_limits) if self.effort_limits else None,
+            'bounds': {c: list(getattr(DEFAULT_BOUNDS, c)) for c in COEFFICIENTS},
+            'ranges': {law: {k.name: {'low': k.low, 'high': k.high, 'unit': k.unit,
+                                      'scale': 'log' if k.log else 'linear'}
+                             for k in tuning.SPACES[law].knobs} for law in self.laws},
+        }
+
+
+def evaluate_chunk(problem: tuning.TuningProblem, law: str, candidates: list[dict]
+                   ) -> tuning.Evaluation:
+    """One Dask task: cost a share of a generation's candidates."""
+    return tuning.evaluate(problem, law, candidates)
+
+
+def held_out_chunk(law: str, gains: dict, plants: dict[str, np.ndarray]) -> dict[str, Any]:
+    """One Dask task: the tuned law on a share of the held-out arms."""
+    result = simulate_batch(law, plants, tuning.CASE, duration=tuning.DURATION, rate=tuning.RATE,
+                            delay_steps=tuning.DELAY_STEPS, gains=gains,
+                            transient=tuning.TRANSIENT)
+    return {'metrics': result.metrics, 'failed': result.failed}
+
+
+def _split(count: int, parts: int) -> list[np.ndarray]:
+    """Split range(count) into at most parts interleaved shares, so unstable ones spread."""
+    return [np.arange(start, count, parts) for start in range(min(parts, count))]
+
+
+def _timed(fn: Callable, *args) -> tuple[Any, float, float]:
+    """Run fn on a worker; return its result, CPU and wall time (s) there."""
+    cpu, wall = time.process_time(), time.perf_counter()
+    out = fn(*args)
+    return out, time.process_time() - cpu, time.perf_counter() - wall
+
+
+class _Engine:
+    """Runs one task per share on the cluster; remembers them, so Ctrl-C can cancel them."""
+
+    def __init__(self, client, workers: int) -> None:
+        self.client, self.workers = client, workers
+        self.pending: list = []
+        self.cpu_s = self.task_wall_s = 0.0
+        self.tasks = 0
+
+    def run(self, fn: Callable, shares: list[tuple]) -> list:
+        self.pending = [self.client.submit(_timed, fn, *args, pure=False) for args in shares]
+        done = self.client.gather(self.pending)
+        self.pending = []
+        self.cpu_s += sum(d[1] for d in done)
+        self.task_wall_s += sum(d[2] for d in done)
+        self.tasks += len(done)
+        return [d[0] for d in done]
+
+
+def _tune_law(engine: _Engine, problem: tuning.TuningProblem, law: str, settings: TuneSettings,
+              on_generation: Callable[[int], None]) -> dict[str, Any]:
+    """Run the optimiser for one law and return its entry of tuned.json."""
+    from scipy.optimize import differential_evolution
+    from scipy.stats import qmc
+    wall = time.perf_counter()
+    space = tuning.SPACES[law]
+    bounds = np.array(space.bounds)
+    start = qmc.LatinHypercube(d=len(bounds), rng=np.random.default_rng([settings.seed, 1]))
+    init = bounds[:, 0] + (bounds[:, 1] - bounds[:, 0]) * start.random(settings.population)
+    init[0] = space.coordinates(space.preset_point)
+    evaluated = [0]
+
+    def cost(population: np.ndarray) -> np.ndarray:
+        candidates = [space.gains(space.values(population[:, j]))
+                      for j in range(population.shape[1])]
+        shares = _split(len(candidates), engine.workers)
+        parts = engine.run(evaluate_chunk, [(problem, law, [candidates[i] for i in share])
+                                            for share in shares])
+        out = np.empty(len(candidates))
+        for share, part in zip(shares, parts):
+            out[share] = part.cost
+        evaluated[0] += len(candidates)
+        on_generation(len(candidates))
+        return out
+
+    result = differential_evolution(
+        cost, space.bounds, strategy='best1bin', maxiter=settings.generations, tol=0.0,
+        atol=0.0, mutation=(0.5, 1.0), recombination=0.7, rng=np.random.default_rng(
+            [settings.seed, 2]), polish=False, init=init, updating='deferred', vectorized=True)
+    values = space.values(result.x)
+    gains = space.gains(values)
+    best = tuning.evaluate(problem, law, [gains]).row(0)
+    robust = best['robust_spectral_radius'] < 1.0
+    true = simulate(law, tuning.CASE, duration=tuning.DURATION, rate=tuning.RATE,
+                    delay_steps=tuning.DELAY_STEPS, gains=gains, transient=tuning.TRANSIENT)
+    feasible = best['cost'] < tuning.INFEASIBLE
+    return {'gains': gains, 'knobs': values, 'robust_stable': bool(robust),
+            'feasible': bool(feasible), 'objective': best['objective'],
+            'constraints': {k: best[k] for k in ('robust_spectral_radius', 'variation_ratio',
+                                                 'peak_input_steady')},
+            'true_plant': dict(true.metrics.as_dict(), failure=true.failure),
+            'evaluations': int(evaluated[0]), 'generations': int(result.nit),
+            'wall_s': time.perf_counter() - wall}
+
+
+def _test_law(engine: _Engine, law: str, gains: dict, settings: TuneSettings) -> dict[str, Any]:
+    plants = tuning.draw_plants(settings.test_seed, settings.test)
+    shares = _split(settings.test, engine.workers)
+    parts = engine.run(held_out_chunk, [(law, gains, {c: plants[c][s] for c in COEFFICIENTS})
+                                        for s in shares])
+    metrics = {name: np.empty(settings.test) for name in parts[0]['metrics']}
+    failed = np.empty(settings.test, dtype=bool)
+    for share, part in zip(shares, parts):
+        failed[share] = part['failed']
+        for name, values in part['metrics'].items():
+            metrics[name][share] = values
+    return dict(tuning.summarize_test_set(metrics, failed), seed=settings.test_seed)
+
+
+def run_tune(settings: TuneSettings, output: Path | str, scheduler: str | None = None,
+             workers: int | None = None, progress: bool = True) -> dict[str, Any]:
+    """Tune every law of settings and write output/tuned.json; returns what it wrote."""
+    output = Path(output)
+    output.mkdir(parents=True, exist_ok=True)
+    wall0 = time.perf_counter()
+    client, cluster = _client(scheduler, workers)
+    startup = time.perf_counter() - wall0
+    engine = _Engine(client, 1)
+    bar = Progress(settings.evaluations * len(settings.laws), label='tune',
+                   unit='candidates') if progress else None
+    laws: dict[str, Any] = {}
+    partial = False
+    done = [0]
+
+    def tick(count: int, law: str) -> None:
+        done[0] += count
+        if bar:
+            bar.update(done[0], law)
+
+    try:
+        engine.workers = max(1, len(client.scheduler_info(n_workers=-1)['workers']))
+        problem = tuning.TuningProblem(tuning.draw_plants(settings.train_seed, settings.train),
+                                       tuning.ideal_variation(), settings.effort_limits)
+        for law in settings.laws:
+            entry = _tune_law(engine, problem, law, settings, lambda n, law=law: tick(n, law))
+            entry['test_set'] = _test_law(engine, law, entry['gains'], settings)
+            laws[law] = entry
+    except KeyboardInterrupt:
+        partial = True
+    except BaseException:
+        _shut_down(client, cluster, engine.pending)
+        raise
+    # A second Ctrl-C must not lose what finished: shut down and write with SIGINT ignored.
+    restore = _hold_sigint()
+    try:
+        if bar:
+            bar.close()
+        _shut_down(client, cluster, engine.pending if partial else [])
+        report = {'partial': partial, 'controllers': laws, 'settings': settings.as_dict(),
+                  'ideal_variation': list(tuning.ideal_variation()),
+                  'engine': scheduler or 'embedded LocalCluster',
+                  'timing': {'wall_s': time.perf_counter() - wall0, 'startup_s': startup,
+                             'workers': engine.workers, 'tasks': engine.tasks,
+                             'task_cpu_s': engine.cpu_s, 'task_wall_s': engine.task_wall_s,
+                             'per_law_s': {k: v['wall_s'] for k, v in laws.items()}}}
+        (output / 'tuned.json').write_text(json.dumps(report, indent=1) + '\n')
+    finally:
+        restore()
+    return report
+
+
+class _Parser(argparse.ArgumentParser):
+    """Bad options: one line on stderr and exit status 2."""
+
+    def error(self, message: str) -> None:
+        self.exit(2, f'error: {message}\n')
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = _Parser(prog='tune', description='Tune debc, smc and adaptive by one procedure '
+                                              '(docs/tuning.md) and write DIR/tuned.json.')
+    parser.add_argument('--output', type=Path, required=True, help='output directory')
+    parser.add_argument('--scheduler', help='address of a running Dask scheduler '
+                                            '(tcp://host:8786); default: an embedded cluster')
+    parser.add_argument('--workers', type=int, help='workers of the embedded cluster '
+                                                    '(default: one per core)')
+    parser.add_argument('--controllers', default=','.join(LAWS),
+                        help=f'comma-separated laws (default {",".join(LAWS)})')
+    parser.add_argument('--seed', type=int, default=SEED, help='seed of the optimiser and of '
+                        'the training arms; the held-out arms use seed + 1')
+    parser.add_argument('--population', type=int, default=POPULATION,
+                        help=f'candidates per generation, every law (default {POPULATION})')
+    parser.add_argument('--generations', type=int, default=GENERATIONS,
+                        help=f'generations, every law (default {GENERATIONS})')
+    parser.add_argument('--train', type=int, default=TRAIN,
+                        help=f'training arms (default {TRAIN})')
+    parser.add_argument('--test', type=int, default=TEST, help=f'held-out arms (default {TEST})')
+    parser.add_argument('--effort-limits', type=float, nargs=2, metavar=('U1_MAX', 'U2_MAX'),
+                        help='constrain the steady peak input on the true arm (A); default: '
+                             "none, the paper's model")
+    parser.add_argument('--no-progress', action='store_true', help='no progress bar')
+    args = parser.parse_args(argv)
+    try:
+        if args.workers is not None and args.workers < 1:
+            raise OptionError(f'--workers: must be >= 1, got {args.workers}')
+        settings = TuneSettings([s.strip() for s in args.controllers.split(',')], args.seed,
+                                args.population, args.generations, args.train, args.test,
+                                args.effort_limits)
+    except OptionError as error:
+        print(f'error: {error}', file=sys.stderr)
+        return 2
+    try:
+        report = run_tune(settings, args.output, args.scheduler, args.workers,
+                          progress=not args.no_progress)
+    except (OSError, TimeoutError) as error:
+        print(f'error: {error}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print('interrupted before the cluster started; nothing written', file=sys.stderr)
+        return 130
+    path = args.output / 'tuned.json'
+    if report['partial']:
+        print(f'interrupted: {len(report["controllers"])} of {len(settings.laws)} laws written '
+              f'to {path} (marked partial)', file=sys.stderr)
+        return 130
+    for law, entry in report['controllers'].items():
+        t = entry['true_plant']
+        print(f'{law}: objective {entry["objective"]:.5f}, robust_stable '
+              f'{entry["robust_stable"]}, true arm {t["rms_error_steady_phi"]:.4f} rad / '
+              f'{t["rms_error_steady_ell"]:.4f} m, test set success '
+              f'{entry["test_set"]["success_rate"]:.1%}')
+    print(f'wrote {path} in {report["timing"]["wall_s"]:.0f} s')
+    infeasible = [law for law, e in report['controllers'].items() if not e['feasible']]
+    if infeasible:
+        print(f'warning: no candidate met every constraint for {", ".join(infeasible)}; '
+              'raise --population or --generations', file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -35,6 +35,8 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test', 'test.*', 'bench']),
+    # The fair presets' committed tune result, read by debc_ros.core.controllers.fair.
+    package_data={'debc_ros.core.controllers': ['fair.json']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

@@ -173,6 +173,15 @@ def test_data_files_installed(workspace, installed):
     assert not differ, 'installed copies differ from the sources:\n' + '\n'.join(differ)
 
 
+def test_package_data_installed(workspace, installed):
+    # The fair presets read their tune result from the installed package, not from the source.
+    module = Path(installed['module'])
+    installed_copy = module.parent / 'core' / 'controllers' / 'fair.json'
+    source = workspace / 'src' / PACKAGE / PACKAGE / 'core' / 'controllers' / 'fair.json'
+    assert installed_copy.is_file(), f'not installed: {installed_copy}'
+    assert installed_copy.read_bytes() == source.read_bytes()
+
+
 def test_console_scripts_run_like_ros2_run(declared, installed):
     lib = Path(installed['prefix']) / 'lib' / PACKAGE
     env = installed['env']

@@ -191,7 +191,7 @@ def test_construction_refusals_say_why():
         assert str(error.value) == f'controller period must be > 0 s, got {period!r}'
     with pytest.raises(ValueError) as error:
         make_controller('debc', 1e-3, preset='fast')
-    assert str(error.value) == "debc has no preset 'fast'; known: tuned, paper_gains, paper"
+    assert str(error.value) == "debc has no preset 'fast'; known: tuned, paper_gains, paper, fair"
     with pytest.raises(ValueError) as error:
         make_controller('pid', 1e-3)
     assert str(error.value) == ("unknown controller 'pid'; known: adaptive, computed_torque, "

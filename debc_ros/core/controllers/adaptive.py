@@ -43,6 +43,7 @@ from typing import NamedTuple
 from debc_ros.core.controllers.base import Controller, DEFAULT_BOUNDS, JointLoop, LawStep, \
     pd_loop, State
 from debc_ros.core.controllers.computed_torque import inverse_dynamics, TRACKING_GAINS
+from debc_ros.core.controllers.fair import fair_gains
 from debc_ros.core.ops import Ops, SCALAR
 from debc_ros.core.params import ParamSpec
 from debc_ros.core.reference import ReferenceSample
@@ -71,7 +72,8 @@ class AdaptiveObserver(Controller):
                   'observer and adaptation use the applied input, saturated at the effort '
                   'limits; false: the commanded input, as in the paper'),
     )
-    PRESETS = {'tuned': {}}
+    # fair: tuned by the procedure every law shares (debc_ros.core.controllers.fair).
+    PRESETS = {'tuned': {}, 'fair': fair_gains('adaptive')}
 
     def configure(self) -> None:
         g = self.gains

@@ -44,6 +44,7 @@ from typing import NamedTuple
 
 from debc_ros.core.controllers.base import Controller, DEFAULT_BOUNDS, JointLoop, LawStep, State
 from debc_ros.core.controllers.computed_torque import TRACKING_GAINS
+from debc_ros.core.controllers.fair import fair_gains
 from debc_ros.core.ops import ARRAY, Ops, SCALAR
 from debc_ros.core.params import ParamSpec
 from debc_ros.core.reference import ReferenceSample
@@ -167,6 +168,8 @@ class Debc(Controller):
         'paper_gains': {'q11': 64.0, 'q22': 3.0, 'gamma': 51200.0},
         # The numbers printed in section 5.3, used as printed with the consistent signs.
         'paper': {'q11': 60.0, 'q22': 60.0, 'gamma': 1.0, 'p': PAPER_P, 'k_o': PAPER_K_O},
+        # Tuned by the procedure every law shares (debc_ros.core.controllers.fair).
+        'fair': fair_gains('debc'),
     }
 
     def configure(self) -> None:

@@ -35,6 +35,7 @@ from typing import Any, NamedTuple
 
 from debc_ros.core.controllers.base import Controller, DEFAULT_BOUNDS, JointLoop, LawStep, State
 from debc_ros.core.controllers.computed_torque import nominal_inverse
+from debc_ros.core.controllers.fair import fair_gains
 from debc_ros.core.ops import Ops, SCALAR
 from debc_ros.core.params import ParamSpec
 from debc_ros.core.reference import ReferenceSample
@@ -71,7 +72,8 @@ class SlidingMode(Controller):
         ParamSpec('d_bound_phi', 45.0, 'assumed bound of |d1| (rad/s^2)', 0.0, 1.0e5),
         ParamSpec('d_bound_ell', 45.0, 'assumed bound of |d2| (m/s^2)', 0.0, 1.0e5),
     )
-    PRESETS = {'paper': {}}
+    # fair: tuned by the procedure every law shares (debc_ros.core.controllers.fair).
+    PRESETS = {'paper': {}, 'fair': fair_gains('smc')}
 
     def configure(self) -> None:
         m, b = self.model, DEFAULT_BOUNDS

@@ -115,7 +115,8 @@ class TuneSettings:
 
     def as_dict(self) -> dict[str, Any]:
         return {
-            'command': self.command, 'controllers': list(self.laws), 'seed': self.seed, 'train_seed': self.train_seed,
+            'command': self.command, 'controllers': list(self.laws), 'seed': self.seed,
+            'train_seed': self.train_seed,
             'test_seed': self.test_seed, 'train_plants': self.train, 'test_plants': self.test,
             'population': self.population, 'generations': self.generations,
             'evaluations_per_law': self.evaluations,

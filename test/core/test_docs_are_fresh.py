@@ -25,6 +25,7 @@ import json
 from pathlib import Path
 import re
 
+from debc_ros.core import comparison
 from debc_ros.core.reproduction import markdown, run
 from debc_ros.core.simulator import simulate
 import pytest
@@ -175,3 +176,37 @@ def test_readme_demo_table_is_the_offline_lockstep_run():
     ct = simulate('computed_torque', 'disturbed', duration=10.0, rate=1000.0, delay_steps=0)
     assert f'{_failure_time(ct.failure):.2f}' == '0.45'
     assert 'recorded all 10 001 steps' in readme and 'after 0.45 s' in readme
+
+
+@pytest.fixture(scope='module')
+def fair_report():
+    """Run the fair comparison afresh and return it as JSON would store it."""
+    return json.loads(json.dumps(comparison.run()))
+
+
+def test_fair_comparison_page_is_fresh(fair_report):
+    text = (ROOT / 'docs' / 'fair-comparison.md').read_text(encoding='utf-8')
+    head, marker, table = text.partition('## Table\n\n')
+    assert marker, 'docs/fair-comparison.md has no "## Table" section'
+    _assert_same_text(table, comparison.markdown(fair_report), 'docs/fair-comparison.md')
+
+
+def test_fair_comparison_json_is_fresh(fair_report):
+    stored = json.loads((ROOT / 'docs' / 'fair-comparison.json').read_text(encoding='utf-8'))
+    _numbers_close(stored, fair_report)
+
+
+def test_fair_comparison_today_is_the_reproduction(report, fair_report):
+    # The "today" verdicts on the paper's arm are docs/reproduction.md's at the same conditions.
+    for cond, verdicts in report['verdicts'].items():
+        if f'today, {cond}' in fair_report['verdicts']:
+            assert fair_report['verdicts'][f'today, {cond}'] == verdicts, cond
+    # The fair presets' held-out numbers at the tuning condition are the tune's own test set.
+    tuned = comparison.fair_result()['controllers']
+    for row in fair_report['held_out']:
+        if (row['preset'], row['condition'], row['case']) == ('fair', '1000 Hz, delay 1',
+                                                              'disturbed'):
+            held = tuned[row['controller']]['test_set']
+            assert {k: row[k] for k in ('failures', 'success_rate', 'median', 'p95',
+                                        'metrics')} == \
+                {k: held[k] for k in ('failures', 'success_rate', 'median', 'p95', 'metrics')}

@@ -171,8 +171,12 @@ class _Engine:
         self.tasks = 0
 
     def run(self, fn: Callable, shares: list[tuple]) -> list:
+        from distributed import as_completed
         self.pending = [self.client.submit(_timed, fn, *args, pure=False) for args in shares]
-        done = self.client.gather(self.pending)
+        # Waiting as the sweep does: Ctrl-C here leaves no half-cancelled gather behind.
+        for _ in as_completed(self.pending):
+            pass
+        done = [f.result() for f in self.pending]
         self.pending = []
         self.cpu_s += sum(d[1] for d in done)
         self.task_wall_s += sum(d[2] for d in done)

@@ -43,11 +43,10 @@ from typing import NamedTuple
 from debc_ros.core.controllers.base import Controller, DEFAULT_BOUNDS, JointLoop, LawStep, \
     pd_loop, State
 from debc_ros.core.controllers.computed_torque import inverse_dynamics, TRACKING_GAINS
+from debc_ros.core.controllers.fair import fair_gains
 from debc_ros.core.ops import Ops, SCALAR
 from debc_ros.core.params import ParamSpec
 from debc_ros.core.reference import ReferenceSample
-import numpy as np
-import scipy.linalg
 
 _NAMES = ('alpha_s', 'alpha_f', 'alpha_m', 'k_s', 'k_f', 'k_m')
 
@@ -73,14 +72,15 @@ class AdaptiveObserver(Controller):
                   'observer and adaptation use the applied input, saturated at the effort '
                   'limits; false: the commanded input, as in the paper'),
     )
-    PRESETS = {'tuned': {}}
+    # fair: tuned by the procedure every law shares (debc_ros.core.controllers.fair).
+    PRESETS = {'tuned': {}, 'fair': fair_gains('adaptive')}
 
     def configure(self) -> None:
         g = self.gains
+        # P of A_k^T P + P A_k = -I in closed form (numbers, or arrays of one gain per run).
         lo = g['observer_gain']
-        a_k = np.array([[-lo, 1.0], [0.0, -lo]])
-        p = scipy.linalg.solve_continuous_lyapunov(a_k.T, -np.eye(2))
-        self._p21, self._p22 = float(p[1, 0]), float(p[1, 1])
+        self._p21 = 1.0 / (4.0 * lo * lo)
+        self._p22 = (1.0 + 1.0 / (2.0 * lo * lo)) / (2.0 * lo)
         self._rates = (g['gamma_stiffness'], g['gamma_friction'], g['gamma_input'])
         b = DEFAULT_BOUNDS
         self._box = (b.alpha_s, b.alpha_f, b.alpha_m, b.k_s, b.k_f, b.k_m)

@@ -156,3 +156,30 @@ def test_outage_scenario_brakes_recovers_and_reports_reacquisition(tmp_path: Pat
     assert time_[timeout].max() <= resumed
     assert np.all(state[time_ > resumed] == contract.PlantState.RUNNING)
     assert resumed < back < 14.0
+
+
+def test_compare_runs_the_fair_presets_beside_the_defaults_with_overlays(tmp_path: Path):
+    """--compare: default and fair presets, each equal to the offline simulator, overlaid."""
+    out = subprocess.run(
+        [sys.executable, '-m', 'debc_ros.experiment', '--compare', '--controllers', 'debc',
+         '--duration', '0.5', '--output', str(tmp_path)],
+        capture_output=True, text=True, timeout=600)
+    report = _report_of(out)
+    data = json.loads((report.parent / 'metrics.json').read_text())
+    runs = data['runs']
+    assert [(r['controller'], r['preset'], r['case']) for r in runs] == [
+        ('debc', '', 'nominal'), ('debc', '', 'disturbed'),
+        ('debc', 'fair', 'nominal'), ('debc', 'fair', 'disturbed')]
+    for run in runs:
+        ros, offline = run['metrics'], run['offline']
+        assert ros['samples'] == offline['samples'] == 501
+        for key, value in offline.items():
+            assert ros[key] == pytest.approx(value, rel=2e-13, abs=1e-300), (run, key)
+    # The fair preset is another law: its runs differ from the default's.
+    assert runs[3]['metrics']['rms_error_phi'] != runs[1]['metrics']['rms_error_phi']
+    assert set(data['preset_verdicts']) == {'fair'}
+    text = report.read_text()
+    assert '| debc (fair preset) | disturbed | ROS |' in text
+    for stem in ('tracking_error_nominal', 'input_nominal', 'tracking_error_disturbed',
+                 'input_disturbed'):
+        assert f'![{stem}]({stem}.png)' in text and (report.parent / f'{stem}.png').is_file()

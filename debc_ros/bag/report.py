@@ -125,7 +125,8 @@ def overlay_figures(out_dir: Path, runs: list[RunSummary]) -> list[tuple[str, li
 
 def _fmt(key: str, value: float) -> str:
     if key.startswith(('rms_error', 'max_error')):
-        return f'{value:.4f}'
+        # Four decimals hide the errors of a well-tuned law (a few 1e-4): digits from there.
+        return f'{value:.4f}' if abs(value) >= 1e-3 or value == 0.0 else f'{value:.2e}'
     if key.startswith('rms_input'):
         return f'{value:.1f}'
     return f'{value:.0f}'

@@ -285,5 +285,10 @@ def test_a_preset_set_is_judged_again_with_the_defaults_of_the_other_laws(tmp_pa
     assert default['a'] == fair_set['a']
     text = (tmp_path / 'report.md').read_text()
     assert 'With the fair presets (a law without one keeps its default):' in text
-    assert '| smc (fair preset) | disturbed | ROS | 0.0010 |' in text
+    assert '| smc (fair preset) | disturbed | ROS | 0.0010 | 0.0020 |' in text
+    tiny = metrics((2.868e-4, 0.0), (6e-4, 4e-4), (114.3, 162.5), (640.4, 1000.0))
+    write_report(tmp_path, [RunSummary('debc', 'disturbed', tmp_path / 'g' / 'bag', tiny)],
+                 'Tiny', {})
+    assert '| debc | disturbed | ROS | 2.87e-04 | 0.0000 | 6.00e-04 | 4.00e-04 | 114.3 |' in \
+        (tmp_path / 'report.md').read_text()
     assert [r['preset'] for r in data['runs']][-1] == 'fair'

@@ -101,8 +101,12 @@ def test_reproduction_json_is_fresh(report):
     _numbers_close(stored, report)
 
 
+def _err(value):
+    return f'{value:.4f}' if value >= 1e-3 else f'{value:.5f}'
+
+
 def _row(label, m):
-    return (f"| {label} | {m['rms_error_steady_phi']:.4f} | {m['rms_error_steady_ell']:.4f} | "
+    return (f"| {label} | {_err(m['rms_error_steady_phi'])} | {_err(m['rms_error_steady_ell'])} | "
             f"{m['rms_input_steady_phi']:.1f} | {m['rms_input_steady_ell']:.1f} | "
             f"{m['chattering_steady_phi']:.0f}, {m['chattering_steady_ell']:.0f} |")
 
@@ -167,12 +171,15 @@ def test_readme_demo_table_is_the_offline_lockstep_run():
     # README.md's `make demo` rows are ROS lockstep runs of 10 s at 1 kHz, which equal the
     # offline simulator without delay; computed torque diverges after 0.45 s in both.
     expected = []
-    for name in ('debc', 'adaptive', 'smc'):
-        r = simulate(name, 'disturbed', duration=10.0, rate=1000.0, delay_steps=0)
-        assert r.failure is None and r.metrics.samples == 10001
-        expected.append(_row(name, r.metrics.as_dict()))
+    for preset in (None, 'fair'):
+        for name in ('debc', 'adaptive', 'smc'):
+            r = simulate(name, 'disturbed', duration=10.0, rate=1000.0, delay_steps=0,
+                         preset=preset)
+            assert r.failure is None and r.metrics.samples == 10001
+            expected.append(_row(f'{name} ({preset})' if preset else name, r.metrics.as_dict()))
     readme = (ROOT / 'README.md').read_text(encoding='utf-8')
-    assert _table_rows(readme, 'The disturbed-case rows:', 'The report') == expected
+    assert _table_rows(readme, 'The disturbed-case rows:', 'With the default presets') == \
+        expected
     ct = simulate('computed_torque', 'disturbed', duration=10.0, rate=1000.0, delay_steps=0)
     assert f'{_failure_time(ct.failure):.2f}' == '0.45'
     assert 'recorded all 10 001 steps' in readme and 'after 0.45 s' in readme

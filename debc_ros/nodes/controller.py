@@ -300,6 +300,10 @@ class ControllerNode(SetupNode):
         if received < self._answer_after:
             return
         if self.lockstep:
+            if self._last_stamp < 0 and not self._cmd_pub.get_subscription_count():
+                # The plant re-sends x_0 until the first command; a command sent before its
+                # subscription matched would be lost and x_0 (same stamp) never answered again.
+                return
             self._state = StateSample(stamp, x, received, 0.0, stamp)
             if stamp > self._last_stamp:
                 self._try_sample()

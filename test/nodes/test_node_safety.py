@@ -147,3 +147,35 @@ def test_help_prints_parameters_and_exits_0(tmp_path):
         assert out.startswith(f'usage: {module}')
         for word in expected[module]:
             assert word in out, f'{module} --help lacks {word}'
+
+
+def test_lockstep_controller_answers_x0_only_once_its_command_is_heard(nodes, probe):
+    """
+    A first command nobody hears would stall lockstep: x_0 is re-sent with the same stamp.
+
+    Here the states come before anything subscribes to the commands; once a subscriber
+    matches, a re-sent x_0 must still be answered.
+    """
+    from debc_ros.nodes.conversions import joint_state_cdr
+    from rosgraph_msgs.msg import Clock
+    states = probe.publisher('/joint_states', JointState)
+    clock = probe.publisher('/clock', Clock)
+    reference = probe.subscribe('/reference', Float64MultiArray)
+    nodes('trajectory_generator', mode='lockstep')
+    nodes('controller', mode='lockstep')
+    probe.wait_for_subscriber('/joint_states')
+    probe.wait_for_subscriber('/clock')
+    x0 = (math.pi, 0.0, 1.0, 0.0)
+
+    def resend() -> None:
+        clock.publish(Clock())
+        states.publish(joint_state_cdr(0, x0, SAFE_INPUT))
+        time.sleep(0.05)   # the plant's re-send period
+
+    wait_until(lambda: resend() or len(reference) > 0, 30.0, 'the reference of t = 0')
+    for _ in range(20):     # a controller with its reference has had x_0 many times
+        resend()
+    commands = probe.subscribe('/controller/commands', Float64MultiArray)
+    probe.wait_matched(commands)
+    wait_until(lambda: resend() or len(commands) > 0, 10.0, 'the answer to a re-sent x_0')
+    assert len(commands) == 1

@@ -19,10 +19,12 @@ import math
 from debc_ros.contract import PLANT_STATUS_LABELS, PlantState
 from debc_ros.core.controllers import make_controller
 from debc_ros.core.disturbance import disturbance_case
-from debc_ros.core.model import TRUE_PARAMETERS
+from debc_ros.core.model import (plant_step, PlantLimits, PlantStateError, TRUE_PARAMETERS,
+                                 UNLIMITED)
 from debc_ros.core.reference import SinusoidReference
 from debc_ros.core.simulator import REST_AT_START, simulate
-from debc_ros.nodes.plant_loop import MAX_CATCHUP, PlantLoop, SAFE_INPUT
+from debc_ros.nodes.plant_loop import (MAX_CATCHUP, PlantLoop, RESET_GRACE, SAFE_INPUT, Step,
+                                       Update)
 import numpy as np
 import pytest
 
@@ -168,7 +170,227 @@ def test_status_follows_the_contract_labels():
     plant.reject('rejected_nonfinite')
     plant.tick(stamp + PERIOD_NS, now=0.001)
     values = dict(zip(PLANT_STATUS_LABELS, plant.status()))
-    assert values['origin'] == pytest.approx(stamp / 1e9)
+    # origin: the stamp in s of the system clock, to the microsecond (float resolution).
+    assert values['origin'] == pytest.approx(stamp / 1e9, rel=0.0, abs=1e-6)
     assert values == {**values, 'state': PlantState.RUNNING, 'commands': 1.0,
                       'rejected_length': 1.0, 'rejected_nonfinite': 1.0, 'steps': 1.0,
                       'time': 1.0 / RATE}
+
+
+def test_defaults_hold_a_realtime_plant_at_x0_on_the_clock_from_0():
+    plant = PlantLoop(TRUE_PARAMETERS, disturbance_case('disturbed'), REST_AT_START, RATE,
+                      False, 0.1)
+    assert plant.rate == RATE and plant.lockstep is False and plant.timeout_action == 'zero'
+    assert plant.current() == Step(0, REST_AT_START, SAFE_INPUT)
+    # Waiting for the first command: x_0 is held (not integrated), stamped on the grid from 0.
+    out = plant.tick(3 * PERIOD_NS, now=0.0)
+    assert [(s.stamp_ns, s.x) for s in out.states] == [(k * PERIOD_NS, REST_AT_START)
+                                                       for k in (1, 2, 3)]
+    plant.on_command((1.0, 2.0), now=0.0)
+    out = plant.tick(5 * PERIOD_NS, now=0.0)
+    assert len(out.disturbance) == 2 and plant.counts['steps'] == 2
+    # No end_time: never finished.
+    assert not plant.finished()
+
+
+def test_without_hold_the_realtime_plant_integrates_from_the_first_tick():
+    plant = loop(False, hold_until_command=False)
+    out = plant.tick(START_NS + 2 * PERIOD_NS, now=0.0)
+    assert plant.origin_ns == START_NS
+    assert [s.effort for s in out.states] == [SAFE_INPUT, SAFE_INPUT]
+    assert out.states[-1].x != REST_AT_START and plant.counts['steps'] == 2
+    # The first command keeps the origin the first tick set.
+    plant.on_command((1.0, 2.0), now=0.0)
+    assert plant.origin_ns == START_NS and plant.state == PlantState.RUNNING
+
+
+def test_x0_and_timeout_action_are_checked():
+    with pytest.raises(PlantStateError, match=r'^arm length ell=0 m <= 0 at t=0\.000000 s'):
+        PlantLoop(TRUE_PARAMETERS, disturbance_case('disturbed'), (0.0, 0.0, 0.0, 0.0), RATE,
+                  True, 0.1)
+    with pytest.raises(ValueError, match='^timeout_action must be one of brake, zero, got '
+                                         "'hold'$"):
+        loop(True, timeout_action='hold')
+
+
+def test_lockstep_stamps_are_plant_time_whatever_start_ns():
+    plant = PlantLoop(TRUE_PARAMETERS, disturbance_case('disturbed'), REST_AT_START, 286.0,
+                      True, 0.1, start_ns=START_NS)
+    assert plant.current().stamp_ns == 0
+    plant.advance((0.0, 0.0))
+    out = plant.advance((0.0, 0.0))
+    # The period is 1 / rate rounded to the nanosecond: 1e9 / 286 = 3496503.4965... ns.
+    assert out.states[-1].stamp_ns == 2 * 3_496_503
+    values = dict(zip(PLANT_STATUS_LABELS, plant.status()))
+    assert values['origin'] == 0.0 and values['time'] == 2 * (1.0 / 286.0)
+
+
+def test_status_starts_with_zero_counters_free_and_not_braking():
+    for lockstep in (True, False):
+        values = dict(zip(PLANT_STATUS_LABELS, loop(lockstep).status()))
+        assert values.pop('state') == PlantState.WAITING
+        origin = values.pop('origin')
+        assert origin == 0.0 if lockstep else math.isnan(origin)
+        assert set(values.values()) == {0.0}
+
+
+def test_reset_restores_x0_and_lockstep_again_equals_simulate():
+    n = 50
+    sim = simulate('debc', 'disturbed', duration=n / RATE, rate=RATE, delay_steps=0)
+    plant = loop(True, timeout_action='brake')
+    for k in range(20):
+        plant.advance((5.0, -3.0))
+    plant.trip(Update())
+    out = plant.reset(now=10.0)
+    assert out.events == [(PlantState.WAITING, 'reset: x_0 restored at plant time 0, waiting '
+                                               'for the first command')]
+    assert out.states == [Step(0, REST_AT_START, SAFE_INPUT)]
+    assert plant.state == PlantState.WAITING and not plant.braking
+    assert plant.counts['resets'] == 1 and plant.reset(now=10.0).states and \
+        plant.counts['resets'] == 2
+    # Commands within RESET_GRACE of the reset are discarded and counted, later ones taken.
+    assert not plant.on_command((1.0, 1.0), now=10.0).accepted
+    assert not plant.on_command((1.0, 1.0), now=10.0 + RESET_GRACE - 1e-6).accepted
+    assert plant.counts['discarded_after_reset'] == 2 and plant.counts['commands'] == 0
+    states = [plant.current()]
+    for k in range(n):
+        out = plant.on_command(tuple(sim.u[k]), now=10.0 + RESET_GRACE + k * 1e-3)
+        assert out.accepted
+        plant.advance(tuple(sim.u[k]), out)
+        states += out.states
+    assert [s.stamp_ns for s in states] == [k * PERIOD_NS for k in range(n + 1)]
+    np.testing.assert_array_equal(np.array([s.x for s in states]), sim.x)
+    assert plant.counts['commands'] == n and plant.counts['resets'] == 2
+
+
+def test_a_realtime_reset_waits_for_a_new_origin():
+    plant = loop(False)
+    stamp = _running(plant)
+    plant.tick(stamp + PERIOD_NS, now=0.001)
+    plant.reset(now=1.0)
+    assert plant.origin_ns is None and plant.current().stamp_ns == stamp + PERIOD_NS
+    plant.tick(stamp + 2 * PERIOD_NS, now=1.5)
+    plant.on_command((1.0, 2.0), now=1.5)
+    assert plant.origin_ns == stamp + 2 * PERIOD_NS
+
+
+def test_events_are_logged_with_their_reason():
+    plant = loop(False, command_timeout=0.125)
+    stamp = _running(plant)
+    assert plant.state == PlantState.RUNNING
+    fresh = loop(False)
+    (first,) = fresh.tick(START_NS + PERIOD_NS, now=0.0).states
+    assert fresh.on_command((0.0, 0.0), now=0.0).events == [(PlantState.RUNNING,
+                                                            'first valid command: running')]
+    # Exactly command_timeout after the last command is not yet a timeout.
+    assert not plant.tick(stamp + PERIOD_NS, now=0.125).events
+    out = plant.tick(stamp + 2 * PERIOD_NS, now=0.1251)
+    assert out.events == [(PlantState.COMMAND_TIMEOUT,
+                           'no valid command for 0.125 s: zero current (u = [0, 0] A)')]
+    assert plant.on_command((1.0, 2.0), now=0.2).events == [
+        (PlantState.RUNNING, 'valid commands are back: the watchdog fault is cleared')]
+    plant.tick(stamp + 3 * PERIOD_NS, now=0.2)
+    plant.tick(stamp + 4 * PERIOD_NS, now=0.4)
+    assert plant.counts['watchdog_trips'] == 2 and plant.counts['commands'] == 2
+    braking = loop(True, timeout_action='brake')
+    out = Update()
+    braking.trip(out)
+    assert out.events == [(PlantState.COMMAND_TIMEOUT, 'no valid command for 0.1 s: zero '
+                                                       'current and the holding brake')]
+    finished = loop(True, end_time=0.002)
+    finished.advance((0.0, 0.0))
+    finished.advance((0.0, 0.0))
+    out = Update()
+    assert finished.finish(out) is out
+    assert out.events == [(PlantState.FINISHED, 'finished at t=0.002000 s after 2 steps')]
+    assert not finished.finish().events
+
+
+def test_a_model_fault_is_logged_and_a_stopped_realtime_plant_stays_silent():
+    plant = loop(False)
+    stamp = _running(plant)
+    plant.on_command((0.0, -1e12), now=0.0)
+    plant.tick(stamp + PERIOD_NS, now=0.001)       # latches the command
+    out = plant.tick(stamp + 2 * PERIOD_NS, now=0.002)
+    ((state, text),) = out.events
+    assert state == PlantState.STOPPED and text.startswith('plant stopped: arm length ell=')
+    assert not plant.tick(stamp + 3 * PERIOD_NS, now=0.003).states
+    assert plant.state == PlantState.STOPPED
+
+
+def test_the_brake_damps_every_step_of_a_braking_timeout():
+    plant = loop(True, timeout_action='brake')
+    plant.on_command((0.0, 0.0), now=0.0)
+    for _ in range(10):
+        plant.advance((20.0, 30.0))
+    plant.trip(Update())
+    assert plant.braking and dict(zip(PLANT_STATUS_LABELS, plant.status()))['braking'] == 1.0
+    x, t = plant.x, plant.time
+    (step,) = plant.advance(SAFE_INPUT).states
+    expected, _ = plant_step(TRUE_PARAMETERS, x, 0.0, 0.0, t, 1.0 / RATE,
+                             disturbance_case('disturbed'), UNLIMITED, braking=True)
+    assert step.x == expected and step.x != plant_step(
+        TRUE_PARAMETERS, x, 0.0, 0.0, t, 1.0 / RATE, disturbance_case('disturbed'),
+        UNLIMITED)[0]
+
+
+def test_saturation_and_end_stop_contact_are_counted():
+    plant = loop(True, limits=PlantLimits((0.9, 1.5), (400.0, 500.0)))
+    plant.on_command((0.0, -1000.0), now=0.0)
+    plant.advance((10.0, -20.0))
+    assert plant.counts['saturated_steps'] == 0
+    steps = []
+    for _ in range(40):
+        steps += plant.advance((0.0, -1000.0)).states
+    # Every step saturated at -500 A; the arm reaches the lower end stop and stays on it.
+    assert plant.counts['saturated_steps'] == 40
+    assert {s.effort for s in steps} == {(0.0, -500.0)}
+    on_stop = [s for s in steps if s.x[2] == 0.9]
+    assert len(on_stop) == plant.counts['contact_steps'] >= 2
+    assert all(s.x[3] >= 0.0 for s in on_stop)
+    assert dict(zip(PLANT_STATUS_LABELS, plant.status()))['contact'] == -1.0
+
+
+def test_late_ticks_and_dropped_periods_add_up():
+    plant = loop(False)
+    stamp = _running(plant)
+    plant.tick(stamp + 2 * PERIOD_NS, now=0.001)
+    assert plant.counts['late_ticks'] == 1
+    plant.tick(stamp + 4 * PERIOD_NS, now=0.002)
+    assert plant.counts['late_ticks'] == 2 and plant.counts['missed_steps'] == 0
+    # A stall of exactly MAX_CATCHUP periods drops none.
+    out = plant.tick(stamp + (4 + MAX_CATCHUP) * PERIOD_NS, now=0.003)
+    assert len(out.states) == MAX_CATCHUP and plant.counts['missed_steps'] == 0
+    stamp += (4 + MAX_CATCHUP) * PERIOD_NS
+    plant.tick(stamp + (MAX_CATCHUP + 3) * PERIOD_NS, now=0.004)
+    stamp += (MAX_CATCHUP + 3) * PERIOD_NS
+    out = plant.tick(stamp + (MAX_CATCHUP + 4) * PERIOD_NS, now=0.005)
+    assert plant.counts['missed_steps'] == 7
+    assert out.states[-1].stamp_ns == stamp + (MAX_CATCHUP + 4) * PERIOD_NS
+
+
+def test_a_tick_at_or_before_the_last_grid_instant_does_nothing():
+    plant = loop(False)
+    stamp = _running(plant)
+    assert not plant.tick(stamp + PERIOD_NS - 1, now=0.0).states
+    assert not plant.tick(stamp - 5 * PERIOD_NS, now=0.0).states
+    out = plant.tick(stamp + PERIOD_NS, now=0.0)
+    assert [s.stamp_ns for s in out.states] == [stamp + PERIOD_NS]
+
+
+def test_rejected_commands_are_counted_per_kind():
+    plant = loop(True)
+    for kind in ('rejected_length', 'rejected_length', 'rejected_nonfinite'):
+        plant.reject(kind)
+    assert plant.counts['rejected_length'] == 2 and plant.counts['rejected_nonfinite'] == 1
+
+
+def test_lockstep_finishes_at_the_step_nearest_end_time():
+    # dt = 1/1024 s is exact in binary, so end_time half-way between two steps is a true tie;
+    # it ends at the earlier step.
+    for end_steps, steps in ((4.5, 4), (4.6, 5), (4.4, 4)):
+        plant = PlantLoop(TRUE_PARAMETERS, disturbance_case('disturbed'), REST_AT_START,
+                          1024.0, True, 0.1, end_time=end_steps / 1024.0)
+        for _ in range(10):
+            plant.advance((0.0, 0.0))
+        assert plant.counts['steps'] == steps and plant.finished()

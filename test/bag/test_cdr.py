@@ -14,34 +14,11 @@
 
 """The vectorised CDR decoder on hand-made messages: layouts, byte orders, corrupt input."""
 
+from bag_messages import ARRAY, array, CLOCK, JOINT_STATE, joint_state, STORE, T
 from debc_ros.bag import BagError
 from debc_ros.bag._cdr import decode_messages
 import numpy as np
 import pytest
-from rosbags.typesys import get_typestore, Stores
-
-STORE = get_typestore(Stores.ROS2_JAZZY)
-T = STORE.types
-JOINT_STATE = 'sensor_msgs/msg/JointState'
-ARRAY = 'std_msgs/msg/Float64MultiArray'
-CLOCK = 'rosgraph_msgs/msg/Clock'
-
-
-def joint_state(sec=1, nanosec=2, frame='', names=('phi', 'ell'), position=(0.5, -1.0),
-                velocity=(), effort=(), little_endian=True) -> bytes:
-    msg = T[JOINT_STATE](
-        header=T['std_msgs/msg/Header'](stamp=T['builtin_interfaces/msg/Time'](
-            sec=sec, nanosec=nanosec), frame_id=frame),
-        name=list(names), position=np.array(position, float),
-        velocity=np.array(velocity, float), effort=np.array(effort, float))
-    return bytes(STORE.serialize_cdr(msg, JOINT_STATE, little_endian=little_endian))
-
-
-def array(data, dims=(('t,x', 2, 2),), offset=1, little_endian=True) -> bytes:
-    msg = T[ARRAY](layout=T['std_msgs/msg/MultiArrayLayout'](
-        dim=[T['std_msgs/msg/MultiArrayDimension'](label=a, size=b, stride=c)
-             for a, b, c in dims], data_offset=offset), data=np.array(data, float))
-    return bytes(STORE.serialize_cdr(msg, ARRAY, little_endian=little_endian))
 
 
 def decode(msgtype, messages):

@@ -32,11 +32,11 @@ def decode(msgtype, messages):
 def test_joint_states_in_both_byte_orders():
     for little_endian in (True, False):
         # A frame id of odd length puts the name sequence off 4-byte alignment.
-        buf = joint_state(sec=-3, nanosec=4_000_000_000, frame='odd', position=(0.5, -1.0),
+        buf = joint_state(sec=-3, nanosec=4_000_000_000, frame='odX', position=(0.5, -1.0),
                           velocity=(2.0, 3.0), effort=(4.5,), little_endian=little_endian)
         ((group),) = decode(JOINT_STATE, [buf])
         assert group.layout.big_endian is not little_endian
-        assert group.layout.info == {'frame_id': 'odd', 'names': ('phi', 'ell')}
+        assert group.layout.info == {'frame_id': 'odX', 'names': ('phi', 'ell')}
         v = group.values
         assert v['sec'].tolist() == [[-3]] and v['nanosec'].tolist() == [[4_000_000_000]]
         assert v['position'].tolist() == [[0.5, -1.0]] and v['velocity'].tolist() == [[2.0, 3.0]]
@@ -95,6 +95,14 @@ def test_equally_long_messages_of_other_layouts_get_their_own():
     assert groups[4].layout.big_endian and groups[4].values['position'].tolist() == [[0.5, -1.0]]
 
 
+def test_strings_that_are_not_utf8_decode_with_replacement_characters():
+    buf = bytearray(joint_state(frame='ab', names=('phi', 'ell')))
+    buf[16] = 0xff      # the frame id starts at byte 16, after its length
+    ((group),) = decode(JOINT_STATE, [bytes(buf)])
+    assert group.layout.info['frame_id'] == '\ufffdb'
+    assert group.layout.info['names'] == ('phi', 'ell')
+
+
 def test_more_layouts_than_tried_at_once_still_decode_one_by_one():
     # 40 equally long messages with 40 different frame ids: more than _MAX_LAYOUTS layouts.
     messages = [joint_state(sec=k, frame=f'{k:02d}') for k in range(40)]
@@ -102,6 +110,11 @@ def test_more_layouts_than_tried_at_once_still_decode_one_by_one():
     assert [g.rows.tolist() for g in groups] == [[k] for k in range(40)]
     assert [g.layout.info['frame_id'] for g in groups] == [f'{k:02d}' for k in range(40)]
     assert [g.values['sec'][0, 0] for g in groups] == list(range(40))
+    # A corrupt message among those decoded one by one names its topic too.
+    bad = messages[:33] + [b'\x01' + messages[33][1:]]
+    with pytest.raises(BagError, match='^corrupt message on /t: unsupported CDR encapsulation '
+                                       '0x0101$'):
+        decode(JOINT_STATE, bad)
 
 
 @pytest.mark.parametrize('buf, message', [
@@ -117,13 +130,15 @@ def test_corrupt_clocks_are_one_bag_error(buf, message):
 
 
 def test_corrupt_counts_and_truncated_messages_are_one_bag_error():
-    buf = bytearray(array([1.0, 2.0], dims=()))
-    # dims [] (4 bytes), data_offset (4), data count at byte 12: claim 2**32 - 1 doubles. They
-    # would start at byte 20, 8-aligned counting from the end of the 4-byte header.
-    buf[12:16] = b'\xff\xff\xff\xff'
-    with pytest.raises(BagError, match=r'^corrupt message on /t: message ends at byte 36, '
-                                       rf'needs {20 + 8 * (2**32 - 1)}$'):
-        decode(ARRAY, [bytes(buf)])
+    for little_endian in (True, False):
+        buf = bytearray(array([1.0, 2.0], dims=(), little_endian=little_endian))
+        # dims [] (4 bytes), data_offset (4), data count at byte 12: claim 2**32 - 1 doubles
+        # (counts are unsigned). They would start at byte 20, 8-aligned counting from the end
+        # of the 4-byte header.
+        buf[12:16] = b'\xff\xff\xff\xff'
+        with pytest.raises(BagError, match=r'^corrupt message on /t: message ends at byte 36, '
+                                           rf'needs {20 + 8 * (2**32 - 1)}$'):
+            decode(ARRAY, [bytes(buf)])
     # The frame id 'abcdefgh' (9 bytes with its NUL) starts at byte 16.
     with pytest.raises(BagError, match=r'^corrupt message on /t: message ends at byte 20, '
                                        r'needs 25$'):

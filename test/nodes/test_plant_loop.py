@@ -189,8 +189,12 @@ def test_defaults_hold_a_realtime_plant_at_x0_on_the_clock_from_0():
     plant.on_command((1.0, 2.0), now=0.0)
     out = plant.tick(5 * PERIOD_NS, now=0.0)
     assert len(out.disturbance) == 2 and plant.counts['steps'] == 2
-    # No end_time: never finished.
-    assert not plant.finished()
+    # No end_time: a lockstep plant never finishes.
+    plant = PlantLoop(TRUE_PARAMETERS, disturbance_case('disturbed'), REST_AT_START, 100.0,
+                      True, 0.1)
+    for _ in range(150):
+        plant.advance(SAFE_INPUT)
+    assert plant.counts['steps'] == 150 and not plant.finished()
 
 
 def test_without_hold_the_realtime_plant_integrates_from_the_first_tick():

@@ -340,14 +340,85 @@ def test_an_unclosed_split_bag_reads_its_files_in_order(tmp_path):
     first = write(tmp_path / 'a', {'/joint_states': (JOINT_STATE, states(2))})
     second = write(tmp_path / 'b', {'/joint_states': (JOINT_STATE, states(3, start=2)),
                                     '/clock': (CLOCK, [(1, clock(1))])})
+    third = write(tmp_path / 'c', {'/joint_states': (JOINT_STATE, states(1, start=5))})
     split = tmp_path / 'split'
     split.mkdir()
-    (first / 'a.mcap').rename(split / 'split_0.mcap')
-    (second / 'b.mcap').rename(split / 'split_1.mcap')
+    for k, part in enumerate((first, second, third)):
+        (part / f'{part.name}.mcap').rename(split / f'split_{k}.mcap')
     run = read_run(split)
-    assert not run.closed and run.files == (split / 'split_0.mcap', split / 'split_1.mcap')
+    assert not run.closed
+    assert run.files == tuple(split / f'split_{k}.mcap' for k in range(3))
     assert run.warnings == ['bag was not closed (recorder stopped without finishing it)']
     js = run.joint_states
-    np.testing.assert_array_equal(js.position[:, 0], np.arange(5.0))
-    np.testing.assert_allclose(js.stamp, np.arange(5) + 500e-9, rtol=1e-15, atol=0)
-    assert run.topics['/joint_states'].message_count == 5
+    np.testing.assert_array_equal(js.position[:, 0], np.arange(6.0))
+    np.testing.assert_allclose(js.stamp, np.arange(6) + 500e-9, rtol=1e-15, atol=0)
+    assert run.topics['/joint_states'].message_count == 6
+
+
+def test_recording_order_is_kept_for_equal_times_and_out_of_order_files(tmp_path):
+    path = tmp_path / 'b'
+    times = [(k * 7) % 3 for k in range(30)]
+    with Writer(path) as writer:
+        conn = writer.add_topic('/a', ARRAY)
+        for k, t in enumerate(times):
+            writer.write(conn, t, array([float(k), float(t)]))
+    bag = open_bag(path)
+    # messages(): receive-time order, equal times in the order recorded.
+    order = sorted(range(30), key=lambda k: (times[k], k))
+    expected = [array([float(k), float(times[k])]) for k in order]
+    assert [m.data for m in bag.messages()] == expected
+    # Decoded series: the order recorded, whatever the receive times.
+    series = read_run(path, required=()).series['/a']
+    np.testing.assert_array_equal(series.stamp, np.arange(30.0))
+    np.testing.assert_allclose(series.t, np.array(times) * 1e-9, rtol=1e-15, atol=0)
+
+
+def test_a_corrupt_message_names_its_topic(tmp_path):
+    path = write(tmp_path / 'b', {'/joint_states': (JOINT_STATE, states(2)),
+                                  '/bad': (ARRAY, [(5, b'\x00\x01\x00\x00\x01')])})
+    with pytest.raises(BagError, match='^corrupt message on /bad: message ends at byte 5, '
+                                       'needs 8$'):
+        read_run(path)
+
+
+def test_a_channel_without_schema_has_no_type(tmp_path):
+    from mcap.writer import CompressionType, Writer as McapWriter
+    path = tmp_path / 'schemaless.mcap'
+    with path.open('wb') as f:
+        writer = McapWriter(f, compression=CompressionType.NONE)
+        writer.start()
+        cid = writer.register_channel('/raw', 'cdr', 0)
+        writer.add_message(cid, log_time=1, publish_time=1, data=b'x')
+        writer.finish()
+    bag = open_bag(path)
+    assert bag.topics['/raw'].msgtype == '' and bag.topics['/raw'].message_count == 1
+    assert bag.decode('/raw') is None
+
+
+def test_more_layouts_and_one_sample_messages(tmp_path):
+    topics = {'/ref': (ARRAY, [(1, array([0.0, 1.0, 2.0, 3.0],
+                                         dims=(('derivative', 2, 4), ('joint', 2, 2)),
+                                         offset=0))]),
+              '/stamp_only': (ARRAY, [(1, array([5.0], dims=(('', 0, 0),)))])}
+    run = read_run(write(tmp_path / 'b', topics), required=())
+    assert run.series['/ref'].names == ('data0', 'data1', 'data2', 'data3')
+    one = run.series['/stamp_only']
+    np.testing.assert_array_equal(one.stamp, [5.0])
+    assert one.names == () and one.values.shape == (1, 0)
+    assert one.segments() == [(0, 1, ())]
+
+
+def test_an_empty_run_names_no_topics(tmp_path):
+    from debc_ros.bag import RunData
+    run = RunData(tmp_path, (), True, False, {})
+    with pytest.raises(BagError, match=r'^.*: no messages on required topic /a \(topics: '
+                                       r'none\)$'):
+        run.get('/a')
+
+
+def test_read_run_passes_on_the_bags_warnings(tmp_path):
+    path = write(tmp_path / 'b', {'/joint_states': (JOINT_STATE, states(2))})
+    doc = metadata(path)
+    doc['rosbag2_bagfile_information']['topics_with_message_count'][0]['message_count'] = 3
+    set_metadata(path, doc)
+    assert read_run(path).warnings == ['/joint_states: metadata.yaml lists 3 messages, read 2']

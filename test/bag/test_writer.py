@@ -145,17 +145,18 @@ def test_an_empty_bag_starts_at_0_and_the_distro_comes_from_the_environment(
 
 def test_chunks_close_at_the_chunk_size(tmp_path):
     data = b'\0\1\0\0' + bytes(65)     # 69 bytes: 100 with the record overhead
-    with Writer(tmp_path / 'chunks', chunk_size=300) as writer:
+    with Writer(tmp_path / 'chunks', chunk_size=301) as writer:
         conn = writer.add_topic('/a', ARRAY)
-        for k in range(7):
+        for k in range(10):
             writer.write(conn, k, data)
-            if k == 4:
+            if k == 5:
                 writer.flush()
     _, summary, _, messages = _mcap(tmp_path / 'chunks' / 'chunks.mcap')
-    # 3 messages fill a chunk; an explicit flush closes one early and starts the count anew.
+    # The message that reaches the chunk size closes its chunk (4 here); an explicit flush
+    # closes one early; each flush starts the count anew.
     assert [(c.message_start_time, c.message_end_time) for c in summary.chunk_indexes] == [
-        (0, 2), (3, 4), (5, 6)]
-    assert len(messages) == 7
+        (0, 3), (4, 5), (6, 9)]
+    assert len(messages) == 10
 
 
 def test_chunk_compression_and_a_definition_given_as_idl(tmp_path):

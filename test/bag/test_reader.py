@@ -422,3 +422,44 @@ def test_read_run_passes_on_the_bags_warnings(tmp_path):
     doc['rosbag2_bagfile_information']['topics_with_message_count'][0]['message_count'] = 3
     set_metadata(path, doc)
     assert read_run(path).warnings == ['/joint_states: metadata.yaml lists 3 messages, read 2']
+
+
+def test_a_lone_mcap_takes_qos_and_hash_from_its_channels(tmp_path):
+    from debc_ros.bag.synthetic import DEFAULT_QOS
+    from debc_ros.bag.writer import qos_to_dict
+    path = tmp_path / 'b'
+    with Writer(path) as writer:
+        conn = writer.add_topic('/a', ARRAY, offered_qos_profiles=[DEFAULT_QOS],
+                                type_hash=HASH)
+        writer.write(conn, 1, array([0.0, 1.0]))
+    info = open_bag(path / 'b.mcap').topics['/a']
+    assert info.offered_qos_profiles == (qos_to_dict(DEFAULT_QOS),)
+    assert info.type_description_hash == HASH and info.msgtype == ARRAY
+
+
+def test_messages_on_undeclared_channels_are_skipped_with_a_warning(tmp_path):
+    from mcap.writer import CompressionType, Writer as McapWriter
+    path = tmp_path / 'stray.mcap'
+    with path.open('wb') as f:
+        writer = McapWriter(f, compression=CompressionType.NONE)
+        writer.start()
+        schema = writer.register_schema(ARRAY, 'ros2msg', b'')
+        cid = writer.register_channel('/a', 'cdr', schema)
+        writer.add_message(cid, log_time=1, publish_time=1, data=array([0.0, 1.0]))
+        for stray in (7, 9, 7):
+            writer.add_message(stray, log_time=2, publish_time=2, data=b'x')
+        writer.finish()
+    bag = open_bag(path)
+    assert bag.warnings == ['stray.mcap: messages on undeclared channels [7, 9] skipped']
+    assert list(bag.topics) == ['/a'] and bag.message_count == 1
+    info = bag.topics['/a']
+    assert info.type_description_hash == '' and info.offered_qos_profiles == ()
+    assert [m.topic for m in bag.messages()] == ['/a']
+
+
+def test_metadata_entries_without_topic_metadata_are_ignored(tmp_path):
+    path = write(tmp_path / 'b', {'/joint_states': (JOINT_STATE, states())})
+    doc = metadata(path)
+    doc['rosbag2_bagfile_information']['topics_with_message_count'].append({'message_count': 2})
+    set_metadata(path, doc)
+    assert list(open_bag(path).topics) == ['/joint_states']

@@ -174,6 +174,40 @@ def mcap(path: Path, *records: bytes) -> Path:
     return path
 
 
+def test_an_index_is_trusted_only_where_it_points_at_whole_message_records(tmp_path):
+    # A schema record long enough to pass for a message, indexed as one: no message.
+    schema = record(0x03, struct.pack('<HI', 1, 30) + b'p' * 30 + struct.pack('<I', 0)
+                    + struct.pack('<I', 0))
+    path = mcap(tmp_path / 'a.mcap', chunk(schema) + index(1, [0]))
+    result = scan(path, strict=False)
+    assert result.channel_id.size == 0 and result.schemas[1].name == 'p' * 30
+    # A short message record, or one running past the chunk, indexed: the walk finds it.
+    good = message(1, 7, b'ab')
+    for bad, text in ((record(0x05, bytes(21)), 'short message record'),
+                      (message(1, 8, b'cd')[:-1], 'record runs past the chunk end')):
+        path = mcap(tmp_path / 'b.mcap', chunk(good + bad) + index(1, [0, len(good)]))
+        with pytest.raises(BagError, match=f'^{path}: corrupt MCAP at byte {len(good)}: '
+                                           f'{text}$'):
+            scan(path, strict=False)
+    # An empty record just fits at the end of a chunk.
+    path = mcap(tmp_path / 'c.mcap', chunk(good + record(0x81, b'')) + index(1, [0]))
+    assert payloads(scan(path, strict=False)) == [b'ab']
+
+
+def test_receive_times_of_this_century_are_exact(tmp_path):
+    stamp = 1_765_000_000_123_456_789
+    with (tmp_path / 'a.mcap').open('wb') as f:
+        writer = Writer(f, compression=CompressionType.NONE)
+        writer.start()
+        cid = writer.register_channel('/a', 'cdr', 0)
+        for k in range(3):
+            writer.add_message(cid, log_time=stamp + k, publish_time=stamp - k, data=b'x')
+        writer.finish()
+    result = scan(tmp_path / 'a.mcap', strict=True)
+    assert result.log_time.tolist() == [stamp, stamp + 1, stamp + 2]
+    assert result.publish_time.tolist() == [stamp, stamp - 1, stamp - 2]
+
+
 def test_hand_made_records_and_indexes(tmp_path):
     m0, m1, m2 = message(1, 7, b'ab'), message(2, 8, b'c'), message(1, 9, b'')
     records = m0 + m1 + m2
@@ -186,6 +220,9 @@ def test_hand_made_records_and_indexes(tmp_path):
                  index(1, [len(records) - 20]),            # runs past the chunk
                  record(0x07, struct.pack('<HI', 1, 15) + bytes(15)),  # ragged entries
                  record(0x07, b'\x01\x00'),                # shorter than an index
+                 index(1, []),                             # no entries
+                 index(1, [offsets[0], offsets[0]]) + index(2, [offsets[1]]),  # repeated
+                 index(1, [offsets[0], offsets[2], offsets[2]]) + index(2, [offsets[1]]),
                  b''):
         path = mcap(tmp_path / 'hand.mcap', chunk(records) + tail, custom, message(3, 10, b'xyz'))
         result = scan(path, strict=False)
@@ -223,6 +260,7 @@ def test_damaged_records_are_named_with_their_offset(tmp_path, records, message)
     (record(0x05, bytes(30))[:-1], 'record runs past the chunk end'),
     (record(0x05, bytes(21)), 'short message record'),
     (record(0x03, b'\x01'), r'bad Schema record \(.+\)'),
+    (record(0x04, b'\x01'), r'bad Channel record \(.+\)'),
 ])
 def test_damage_inside_a_chunk_is_named_with_its_offset_there(tmp_path, records, text):
     # Offsets inside a chunk count from the start of its records: the damage follows a

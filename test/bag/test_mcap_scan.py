@@ -280,3 +280,30 @@ def test_definitions_inside_chunks(tmp_path):
     data = write(tmp_path / 'a.mcap', repeat_schemas=False, repeat_channels=False)
     assert data.count(b'pkg/msg/X') == 1 and data.count(b'/c1') == 1   # in the chunk only
     check(scan(tmp_path / 'a.mcap', strict=True))
+
+
+def test_chunk_headers_at_their_limits(tmp_path):
+    head = struct.pack('<QQQI', 0, 0, 0, 0)
+    cases = ((record(0x06, head + struct.pack('<I', 0)), 'bad chunk header'),
+             (record(0x06, head + struct.pack('<I', 0) + bytes(7)), 'bad chunk header'),
+             (record(0x06, head + struct.pack('<I', 1) + b'z' + bytes(7)), 'bad chunk header'))
+    for records, text in cases:
+        path = mcap(tmp_path / 'a.mcap', records)
+        with pytest.raises(BagError, match=f'^{path}: corrupt MCAP at byte 29: {text}$'):
+            scan(path, strict=False)
+    # The smallest chunk: no compression name, no records.
+    path = mcap(tmp_path / 'b.mcap', record(0x06, head + struct.pack('<I', 0) + bytes(8)),
+                message(1, 5, b'a'))
+    assert payloads(scan(path, strict=False)) == [b'a']
+    # A name that is not ASCII is reported with replacement characters ('é' is 2 bytes).
+    path = mcap(tmp_path / 'c.mcap', chunk(b'ab', compression='é'))
+    with pytest.raises(BagError, match=f'^{path}: unsupported chunk compression '
+                                       "'\ufffd\ufffd'$"):
+        scan(path, strict=False)
+
+
+def test_a_zstd_chunk_without_its_size_in_the_frame(tmp_path):
+    records = message(1, 5, b'abc') + message(1, 6, b'd')
+    payload = zstandard.ZstdCompressor(write_content_size=False).compress(records)
+    path = mcap(tmp_path / 'a.mcap', chunk(records, compression='zstd', payload=payload))
+    assert payloads(scan(path, strict=False)) == [b'abc', b'd']

@@ -463,3 +463,27 @@ def test_metadata_entries_without_topic_metadata_are_ignored(tmp_path):
     doc['rosbag2_bagfile_information']['topics_with_message_count'].append({'message_count': 2})
     set_metadata(path, doc)
     assert list(open_bag(path).topics) == ['/joint_states']
+
+
+def test_metadata_fills_in_what_it_lacks_from_the_files(tmp_path):
+    from debc_ros.bag.synthetic import DEFAULT_QOS
+    from debc_ros.bag.writer import qos_to_dict
+    path = tmp_path / 'b'
+    with Writer(path) as writer:
+        conn = writer.add_topic('/a', ARRAY, offered_qos_profiles=[DEFAULT_QOS],
+                                type_hash=HASH)
+        writer.write(conn, 1, array([0.0, 1.0]))
+    doc = metadata(path)
+    topics = doc['rosbag2_bagfile_information']['topics_with_message_count']
+    topics[0]['topic_metadata'].update(offered_qos_profiles='', type_description_hash='')
+    del topics[0]['message_count']
+    topics[:0] = [{'topic_metadata': {'type': 'nameless'}}]
+    topics.append({'topic_metadata': {'name': '/untyped'}})
+    set_metadata(path, doc)
+    bag = open_bag(path)
+    a, untyped = bag.topics['/a'], bag.topics['/untyped']
+    assert a.offered_qos_profiles == (qos_to_dict(DEFAULT_QOS),)
+    assert a.type_description_hash == HASH
+    assert bag.warnings == ['/a: metadata.yaml lists 0 messages, read 1']
+    assert (untyped.msgtype, untyped.message_count, untyped.offered_qos_profiles,
+            untyped.type_description_hash) == ('', 0, (), '')

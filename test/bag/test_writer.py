@@ -14,6 +14,9 @@
 
 """The bag writer on bags of a few messages: metadata, MCAP records, chunks, QoS, misuse."""
 
+import os
+import stat
+
 from debc_ros.bag import BagError, Writer
 from debc_ros.bag.synthetic import DEFAULT_QOS
 from debc_ros.bag.writer import qos_from_dict, qos_to_dict, StoragePlugin
@@ -229,3 +232,108 @@ def test_misuse_is_one_bag_error(tmp_path):
                 with pytest.raises(BagError, match=f'^topic {stranger.topic} was not added to '
                                                    f'bag {tmp_path / "u"}$'):
                     writer.write(stranger, 1, b'\0\1\0\0')
+
+
+def test_metadata_yaml_text_is_block_style_in_rosbag2_order_without_wrapping(
+        tmp_path, monkeypatch):
+    monkeypatch.delenv('ROS_DISTRO', raising=False)
+    note = 'a long note ' * 20
+    with Writer(tmp_path / 'text') as writer:
+        conn = writer.add_topic('/a', ARRAY)
+        writer.write(conn, 7, b'\0\1\0\0' + bytes(12))
+        writer.set_custom_data('note', note)
+    # One message: the bag starts at its time and lasts 0 ns.
+    assert (tmp_path / 'text' / 'metadata.yaml').read_text() == f"""\
+rosbag2_bagfile_information:
+  version: 9
+  storage_identifier: mcap
+  duration:
+    nanoseconds: 0
+  starting_time:
+    nanoseconds_since_epoch: 7
+  message_count: 1
+  topics_with_message_count:
+  - topic_metadata:
+      name: /a
+      type: {ARRAY}
+      serialization_format: cdr
+      offered_qos_profiles: []
+      type_description_hash: {ARRAY_HASH}
+    message_count: 1
+  compression_format: ''
+  compression_mode: ''
+  relative_file_paths:
+  - text.mcap
+  files:
+  - path: text.mcap
+    starting_time:
+      nanoseconds_since_epoch: 7
+    duration:
+      nanoseconds: 0
+    message_count: 1
+  custom_data:
+    note: '{note}'
+  ros_distro: jazzy
+"""
+
+
+def test_the_typestore_is_built_once(monkeypatch):
+    from debc_ros.bag import writer
+    monkeypatch.setattr(writer, '_TYPESTORE', None)
+    store = writer._typestore()
+    assert store is writer._typestore()
+    assert store.hash_rihs01(ARRAY) == ARRAY_HASH
+    # Jazzy definitions are ROS 2's: a header stamp is a builtin_interfaces/Time.
+    assert 'builtin_interfaces/Time stamp' in store.generate_msgdef(
+        'sensor_msgs/msg/JointState', ros_version=2)[0]
+
+
+def test_schemas_are_ros2_definitions_and_chunks_carry_crcs(tmp_path):
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+    import zlib
+    with Writer(tmp_path / 'js') as writer:
+        conn = writer.add_topic('/j', 'sensor_msgs/msg/JointState')
+        writer.write(conn, 1, b'\0\1\0\0' + bytes(40))
+    _, summary, _, _ = _mcap(tmp_path / 'js' / 'js.mcap')
+    (schema,) = summary.schemas.values()
+    assert 'MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp' in schema.data.decode()
+    with open(tmp_path / 'js' / 'js.mcap', 'rb') as f:
+        chunks = [r for r in StreamReader(f, emit_chunks=True).records if isinstance(r, Chunk)]
+    assert chunks and all(c.uncompressed_crc == zlib.crc32(c.data) != 0 for c in chunks)
+
+
+def test_closing_twice_and_flushing_a_closed_bag_do_nothing(tmp_path):
+    writer = Writer(tmp_path / 'twice')
+    writer.open()
+    writer.add_topic('/a', ARRAY)
+    writer.close()
+    before = (tmp_path / 'twice' / 'metadata.yaml').read_text()
+    writer.close()
+    writer.flush()
+    assert (tmp_path / 'twice' / 'metadata.yaml').read_text() == before
+
+
+def test_a_bag_directory_is_created_with_its_parents_as_rosbag2_does(tmp_path):
+    old = os.umask(0)
+    try:
+        with Writer(tmp_path / 'a' / 'b' / 'bag') as writer:
+            writer.add_topic('/a', ARRAY)
+    finally:
+        os.umask(old)
+    assert (tmp_path / 'a' / 'b' / 'bag' / 'metadata.yaml').is_file()
+    assert stat.S_IMODE((tmp_path / 'a' / 'b' / 'bag').stat().st_mode) == 0o755
+
+
+def test_a_chunk_closes_on_reaching_the_chunk_size_and_only_then(tmp_path):
+    data = b'\0\1\0\0' + bytes(65)     # 100 bytes with the record overhead
+    for chunk_size, chunks in ((300, [(0, 2), (3, 5)]), (4 * 2**20, [(0, 5)])):
+        path = tmp_path / f'c{chunk_size}'
+        payload = data if chunk_size == 300 else b'\0\1\0\0' + bytes(2**20 - 4)
+        with Writer(path, chunk_size=chunk_size) as writer:
+            conn = writer.add_topic('/a', ARRAY)
+            for k in range(6 if chunk_size == 300 else 3):
+                writer.write(conn, k, payload)
+        _, summary, _, _ = _mcap(path / f'{path.name}.mcap')
+        spans = [(c.message_start_time, c.message_end_time) for c in summary.chunk_indexes]
+        assert spans == (chunks if chunk_size == 300 else [(0, 2)])

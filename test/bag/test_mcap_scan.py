@@ -307,3 +307,34 @@ def test_a_zstd_chunk_without_its_size_in_the_frame(tmp_path):
     payload = zstandard.ZstdCompressor(write_content_size=False).compress(records)
     path = mcap(tmp_path / 'a.mcap', chunk(records, compression='zstd', payload=payload))
     assert payloads(scan(path, strict=False)) == [b'abc', b'd']
+
+
+def test_the_smallest_files_and_what_follows_the_footer(tmp_path):
+    path = tmp_path / 'a.mcap'
+    path.write_bytes(MAGIC)
+    result = scan(path, strict=False)
+    assert not result.complete and not result.truncated and result.channel_id.size == 0
+    path.write_bytes(MAGIC + MAGIC)
+    with pytest.raises(BagError, match='file is truncated'):
+        scan(path, strict=False)
+    data = write(tmp_path / 'full.mcap', n=2)
+    path.write_bytes(data + b'\0')
+    assert scan(path, strict=True).complete
+    path.write_bytes(data[:-8] + bytes(8))
+    result = scan(path, strict=False)
+    assert not result.complete and result.truncated
+
+
+def test_custom_records_empty_messages_and_damaged_schemas(tmp_path):
+    path = mcap(tmp_path / 'a.mcap', record(0x80, b'x'), message(1, 5, b''),
+                message(1, 6, b'z'))
+    assert payloads(scan(path, strict=False)) == [b'', b'z']
+    path = mcap(tmp_path / 'b.mcap', record(0x03, b'\x01'))
+    with pytest.raises(BagError, match=f'^{path}: corrupt MCAP at byte 29: bad Schema record'):
+        scan(path, strict=False)
+    # A short message record between indexed messages: the walk finds it.
+    good, short = message(1, 7, b'ab'), record(0x05, bytes(21))
+    path = mcap(tmp_path / 'c.mcap', chunk(good + short + good)
+                + index(1, [0, len(good), len(good) + len(short)]))
+    with pytest.raises(BagError, match=f'at byte {len(good)}: short message record$'):
+        scan(path, strict=False)

@@ -487,3 +487,14 @@ def test_metadata_fills_in_what_it_lacks_from_the_files(tmp_path):
     assert bag.warnings == ['/a: metadata.yaml lists 0 messages, read 1']
     assert (untyped.msgtype, untyped.message_count, untyped.offered_qos_profiles,
             untyped.type_description_hash) == ('', 0, (), '')
+
+
+def test_a_directory_of_compressed_files_without_metadata(tmp_path):
+    import zstandard
+    path = write(tmp_path / 'b', {'/joint_states': (JOINT_STATE, states(2))})
+    data = (path / 'b.mcap').read_bytes()
+    (path / 'b.mcap').unlink()
+    (path / 'metadata.yaml').unlink()
+    (path / 'b.mcap.zstd').write_bytes(zstandard.ZstdCompressor().compress(data))
+    bag = open_bag(path)
+    assert bag.files == [path / 'b.mcap.zstd'] and bag.message_count == 2

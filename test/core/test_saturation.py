@@ -15,6 +15,7 @@
 """The laws are told the effort limits; anti-windup protects their integral states."""
 
 import json
+from pathlib import Path
 
 from debc_ros.core import saturation
 from debc_ros.core.controllers import make_controller, REGISTRY
@@ -24,6 +25,8 @@ from debc_ros.core.sampled import check_loop
 from debc_ros.core.simulator import REST_AT_START, simulate
 import numpy as np
 import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
 
 NAMES = sorted(REGISTRY)
 LIMITS = PlantLimits()
@@ -172,3 +175,39 @@ def test_comparison_report():
     assert rows[('debc', 'default', False)]['recovery_time'] is None
     json.dumps(report)
     assert saturation.markdown(report).count('\n') == 2 + len(rows)
+
+
+def _section_6_tables() -> list[list[str]]:
+    """Return the tables of docs/derivation.md section 6, as lists of lines."""
+    text = (ROOT / 'docs' / 'derivation.md').read_text().split('## 6. Saturation', 1)[1]
+    tables, current = [], []
+    for line in text.splitlines():
+        if line.startswith('|'):
+            current.append(line)
+        elif current:
+            tables.append(current)
+            current = []
+    return tables
+
+
+def test_docs_tables_are_what_the_command_prints(capsys):
+    disturbed, nominal = _section_6_tables()[:2]
+    assert saturation.main(['--markdown']) == 0
+    assert capsys.readouterr().out.splitlines() == disturbed
+    saturation.main(['--markdown', '--case', 'nominal'])
+    printed = capsys.readouterr().out.splitlines()
+    assert printed[:2] == nominal[:2]
+    assert [line for line in printed if line.startswith('| adaptive ')] == nominal[2:]
+
+
+def test_the_command_prints_json_with_its_options(capsys):
+    assert saturation.main(['--duration', '0.3', '--rate', '500', '--delay-steps', '2',
+                            '--case', 'nominal']) == 0
+    out = capsys.readouterr().out
+    assert out.endswith('}\n') and out.startswith('{\n "case": "nominal",\n')
+    report = json.loads(out)
+    assert (report['case'], report['duration'], report['rate'], report['delay_steps']) == (
+        'nominal', 0.3, 500.0, 2)
+    assert report == json.loads(json.dumps(saturation.compare(0.3, 500.0, 2, 'nominal')))
+    with pytest.raises(SystemExit):
+        saturation.main(['--case', 'windy'])

@@ -43,9 +43,12 @@ def test_times():
     assert conv.ns_to_seconds(1_500_000_000) == 1.5
     assert conv.seconds_to_ns(0.0015) == 1_500_000 and conv.seconds_to_ns(2e-9 * 0.6) == 1
     period = 1.0 / 1000.0
-    for k in (0, 1, 7, 999, 123456):
+    # On the grid: k * period, as the simulator computes it (9 * 0.001 is not 9e6 / 1e9).
+    for k in (0, 1, 7, 9, 999, 123456):
         assert conv.sample_time(k * 1_000_000, 1_000_000, period) == k * period
+    assert 9 * period != 9_000_000 / 1e9
     assert conv.sample_time(1_500_001, 1_000_000, period) == 0.001500001
+    assert conv.sample_time(9_000_001, 1_000_000, period) == 9_000_001 / 1e9
     assert conv.sample_time(999_999, 1_000_000, period) == 0.000999999
 
 

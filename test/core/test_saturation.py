@@ -211,3 +211,14 @@ def test_the_command_prints_json_with_its_options(capsys):
     assert report == json.loads(json.dumps(saturation.compare(0.3, 500.0, 2, 'nominal')))
     with pytest.raises(SystemExit):
         saturation.main(['--case', 'windy'])
+
+
+def test_the_command_names_itself_and_takes_both_cases(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        saturation.main(['--help'])
+    assert exit_.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith('usage: saturation ')
+    assert 'Every law at effort limits, with and without its anti-windup (JSON).' in out
+    assert saturation.main(['--case', 'disturbed', '--duration', '0.05']) == 0
+    assert json.loads(capsys.readouterr().out)['case'] == 'disturbed'

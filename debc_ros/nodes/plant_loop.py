@@ -302,27 +302,34 @@ class PlantLoop:
         out = Update()
         grid = wall_ns // self.period_ns * self.period_ns
         due = (grid - self._grid_ns) // self.period_ns
-        if due <= 0 or self.state == PlantState.STOPPED:
+        if due <= 0:
+            return out
+        if self.state == PlantState.STOPPED:
+            # Nothing is integrated or published; the stamps keep to the clock, so that a
+            # reset starts again on the grid, without catch-up states.
+            self._grid_ns = self.stamp_ns = grid
             return out
         if self.pending:
             self._latch(now, out)   # no command came for the period that just ended
         self._grid_ns = grid
         if due > 1:
             self.counts['late_ticks'] += 1
+        if self.state == PlantState.WAITING and (self.hold_until_command or not ready):
+            # Plant time is frozen: x_0 once, stamped with this grid instant, if anyone listens.
+            self.stamp_ns = grid
+            if ready:
+                out.states.append(self.current())
+                self._latch(now, out)
+            return out
         if due > MAX_CATCHUP:
             self.counts['missed_steps'] += due - MAX_CATCHUP
             self.stamp_ns += (due - MAX_CATCHUP) * self.period_ns
             due = MAX_CATCHUP
-        if self.state == PlantState.WAITING and not ready:
-            self.stamp_ns = grid    # stamps keep to the grid while nobody listens
-            return out
         for i in range(due):
-            holding = self.hold_until_command and self.state == PlantState.WAITING
-            if not holding:
-                if self.origin_ns is None:
-                    self.origin_ns = self.stamp_ns
-                if not self._integrate(self.latched, out):
-                    return out
+            if self.origin_ns is None:
+                self.origin_ns = self.stamp_ns
+            if not self._integrate(self.latched, out):
+                return out
             self.stamp_ns += self.period_ns
             out.states.append(Step(self.stamp_ns, self.x, self.applied))
             last = i == due - 1 and self.latch_delay_ns

@@ -299,10 +299,11 @@ def test_defaults_hold_a_realtime_plant_at_x0_on_the_clock_from_0():
                       False, 0.1)
     assert plant.rate == RATE and plant.lockstep is False and plant.timeout_action == 'zero'
     assert plant.current() == Step(0, REST_AT_START, SAFE_INPUT)
-    # Waiting for the first command: x_0 is held (not integrated), stamped on the grid from 0.
+    # Waiting for the first command: x_0 is held (not integrated), stamped on the grid from 0;
+    # a late tick sends it once, at its grid instant.
     out = plant.tick(3 * PERIOD_NS, now=0.0)
-    assert [(s.stamp_ns, s.x) for s in out.states] == [(k * PERIOD_NS, REST_AT_START)
-                                                       for k in (1, 2, 3)]
+    assert [(s.stamp_ns, s.x) for s in out.states] == [(3 * PERIOD_NS, REST_AT_START)]
+    assert plant.counts['late_ticks'] == 1 and plant.counts['missed_steps'] == 0
     plant.on_command((1.0, 2.0), now=0.0)
     out = plant.tick(5 * PERIOD_NS, now=0.0)
     assert len(out.disturbance) == 2 and plant.counts['steps'] == 2
@@ -515,3 +516,33 @@ def test_lockstep_finishes_at_the_step_nearest_end_time():
         for _ in range(10):
             plant.advance((0.0, 0.0))
         assert plant.counts['steps'] == steps and plant.finished()
+
+
+def test_after_a_fault_and_a_reset_the_states_are_back_on_the_grid():
+    """A fault stops integration; a reset seconds later sends x_0 once, at the grid instant."""
+    plant = loop(False)
+    (first,) = plant.tick(START_NS + PERIOD_NS + 50_000, now=0.0).states
+    plant.on_command((1e300, 1e300), now=0.0)
+    grid = first.stamp_ns
+    for k in range(1, 50):
+        grid += PERIOD_NS
+        plant.tick(grid + 50_000, now=k * 1e-3)
+        if plant.state == PlantState.STOPPED:
+            break
+    assert plant.state == PlantState.STOPPED
+    stopped = dict(plant.counts)
+    grid += 3000 * PERIOD_NS    # three seconds stopped
+    assert plant.tick(grid + 50_000, now=3.0).states == []
+    reset = plant.reset(now=3.0)
+    assert reset.states[0].stamp_ns == grid and reset.states[0].x == REST_AT_START
+    grid += PERIOD_NS
+    out = plant.tick(grid + 50_000, now=3.001)
+    assert [(s.stamp_ns, s.x) for s in out.states] == [(grid, REST_AT_START)]
+    for name in ('late_ticks', 'missed_steps'):
+        assert plant.counts[name] == stopped[name], name
+    # The first command after the reset: plant time starts at that state's stamp.
+    plant.on_command((1.0, 2.0), now=3.3)
+    assert plant.origin_ns == grid
+    grid += PERIOD_NS
+    (step,) = plant.tick(grid + 50_000, now=3.301).states
+    assert step.stamp_ns == grid and plant.time == 1.0 / RATE

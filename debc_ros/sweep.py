@@ -426,8 +426,10 @@ def run_sweep(spec: SweepSpec, output: Path | str, scheduler: str | None = None,
         futures = [client.submit(run_chunk, spec, c, a, b, pure=False) for c, a, b in chunks]
         done = 0
         try:
-            for future in as_completed(futures):
-                part = future.result()
+            # with_results: the results come through as_completed's own thread, so Ctrl-C
+            # interrupts a plain wait here, never one of distributed's client round trips
+            # (one cut short there logs a NameError traceback from distributed.utils.sync).
+            for _, part in as_completed(futures, with_results=True):
                 parts.append(part)
                 done += len(part['columns']['sample'])
                 if bar:

@@ -173,10 +173,10 @@ class _Engine:
     def run(self, fn: Callable, shares: list[tuple]) -> list:
         from distributed import as_completed
         self.pending = [self.client.submit(_timed, fn, *args, pure=False) for args in shares]
-        # Waiting as the sweep does: Ctrl-C here leaves no half-cancelled gather behind.
-        for _ in as_completed(self.pending):
-            pass
-        done = [f.result() for f in self.pending]
+        # Waiting as the sweep does (results through as_completed's thread): Ctrl-C here
+        # interrupts a plain wait, never a client round trip.
+        results = dict(as_completed(self.pending, with_results=True))
+        done = [results[f] for f in self.pending]
         self.pending = []
         self.cpu_s += sum(d[1] for d in done)
         self.task_wall_s += sum(d[2] for d in done)

@@ -359,6 +359,10 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
         if lockstep:
             plant.update(contract.lockstep_plant_settings(recorded=True),
                          end_time=duration + 1.0 / rate)
+        else:
+            # Generator, controller, recorder and this monitor follow the plant's status; the
+            # first two take plant time from its origin, so all must hear the start.
+            plant['wait_for_status_subscribers'] = 4
         procs.append(_start('plant_simulator', 'debc_ros.nodes.plant_simulator', [],
                             plant, out_dir))
         started = time.monotonic()

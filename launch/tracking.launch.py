@@ -50,7 +50,9 @@ def _nodes(context):
     lockstep = mode == 'lockstep'
     config = os.path.join(get_package_share_directory(PACKAGE), 'config')
     simulated = {'use_sim_time': lockstep}
-    plant = {'mode': mode}
+    # Realtime: the generator and the controller take plant time from the plant's status, so
+    # the plant starts once both hear it.
+    plant = {'mode': mode, 'wait_for_status_subscribers': 2}
     if lockstep:
         # With a recorder the plant starts once controller and recorder listen, and never
         # outruns the recorder.

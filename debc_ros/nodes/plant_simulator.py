@@ -122,6 +122,10 @@ PLANT_PARAMETERS = (
     ParamSpec('wait_for_subscribers', 0,
               'publish nothing until /joint_states has this many subscribers, so that a '
               'recorder started first misses no state', 0, 1000, read_only=True),
+    ParamSpec('wait_for_status_subscribers', 0,
+              'and until ~/status has this many: the trajectory generator and the controller '
+              "take the plant's time origin from it, and one that hears the start late lacks "
+              'references for that long', 0, 1000, read_only=True),
     ParamSpec('ack_every', 0,
               'lockstep: every this many steps, wait until every subscriber has acknowledged '
               'the states sent, so a slow subscriber (a recorder) loses nothing; 0: never',
@@ -402,7 +406,9 @@ class PlantSimulator(SetupNode):
         self._emit(self.loop.finish())
 
     def _subscribers_ready(self) -> bool:
-        return self._js_pub.get_subscription_count() >= self.params['wait_for_subscribers']
+        p = self.params
+        return (self._js_pub.get_subscription_count() >= p['wait_for_subscribers'] and
+                self._status_pub.get_subscription_count() >= p['wait_for_status_subscribers'])
 
     def _on_tick(self) -> None:
         """Realtime: integrate every period that ended since the last tick, then latch."""

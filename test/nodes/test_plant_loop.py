@@ -546,3 +546,23 @@ def test_after_a_fault_and_a_reset_the_states_are_back_on_the_grid():
     grid += PERIOD_NS
     (step,) = plant.tick(grid + 50_000, now=3.301).states
     assert step.stamp_ns == grid and plant.time == 1.0 / RATE
+
+
+def test_a_command_taken_in_the_window_is_not_fresh_for_the_next_period():
+    """In time for its window, then the next command lost: that period is held, counted."""
+    n = 60
+    xs, plant = _late_commands_run(n, late={30}, latch_delay_ns=500_000, lost={31})
+    assert plant.counts['held_commands'] == 1 and plant.counts['commands'] == n - 1
+
+
+def test_a_command_at_the_deadline_itself_is_still_in_time():
+    plant = loop(False, latch_delay_ns=500_000)
+    (first,) = plant.tick(START_NS + PERIOD_NS + 50_000, now=0.0).states
+    plant.on_command((1.0, 2.0), now=0.0)
+    grid = first.stamp_ns + PERIOD_NS
+    plant.tick(grid + 50_000, now=0.001)          # latches (1, 2); the next one is missing
+    plant.tick(grid + PERIOD_NS + 50_000, now=0.002)
+    assert plant.pending
+    plant.on_command((3.0, 4.0), now=0.002 + 450_000 / 1e9)   # 0.5 ms after the grid instant
+    assert not plant.pending and plant.latched == (3.0, 4.0)
+    assert plant.counts['held_commands'] == 0

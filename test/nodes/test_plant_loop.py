@@ -566,3 +566,17 @@ def test_a_command_at_the_deadline_itself_is_still_in_time():
     plant.on_command((3.0, 4.0), now=0.002 + 450_000 / 1e9)   # 0.5 ms after the grid instant
     assert not plant.pending and plant.latched == (3.0, 4.0)
     assert plant.counts['held_commands'] == 0
+
+
+def test_a_second_tick_in_the_same_period_changes_nothing():
+    """A timer that fires twice in one period: no state, the wait for the command goes on."""
+    plant = loop(False, latch_delay_ns=500_000)
+    (first,) = plant.tick(START_NS + PERIOD_NS + 50_000, now=0.0).states
+    assert plant.tick(START_NS + PERIOD_NS + 70_000, now=0.0).states == []
+    plant.on_command((1.0, 2.0), now=0.0)
+    grid = first.stamp_ns + PERIOD_NS
+    plant.tick(grid + 50_000, now=0.001)
+    plant.tick(grid + PERIOD_NS + 50_000, now=0.002)
+    assert plant.pending
+    again = plant.tick(grid + PERIOD_NS + 80_000, now=0.00203)
+    assert again.states == [] and plant.pending and plant.counts['held_commands'] == 0

@@ -404,7 +404,11 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
                 progress.line(f'{label}: switched to {name} at t = {monitor.plant_time:.3f} s')
         wall = time.monotonic() - started
         if not lockstep:
-            next(p for p in procs if p.name == 'plant_simulator').stop()
+            # The generator follows the wall clock and would publish for ever: with the plant
+            # it stops, so that the recorder can fall idle. Its last rows, up to lookahead
+            # past the last state, went out well before.
+            for name in ('plant_simulator', 'trajectory_generator'):
+                next(p for p in procs if p.name == name).stop()
         # Publishers must stay up until the recorder has taken everything they sent.
         monitor.wait_for(lambda: monitor.recorder_idle(1.0), RECORDER_CATCH_UP,
                          'the recorder to catch up', [recorder])

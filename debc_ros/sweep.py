@@ -391,9 +391,11 @@ def _client(scheduler: str | None, workers: int | None):
     if scheduler:
         return Client(scheduler, timeout=30), None
     n = workers or os.cpu_count() or 1
+    # Workers log errors of shutdown races (a heartbeat to a closed scheduler); a task's own
+    # error comes back through its future.
     cluster = _ignore_sigint_in_children(lambda: LocalCluster(
         n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-        silence_logs=logging.ERROR))
+        silence_logs=logging.CRITICAL))
     return Client(cluster), cluster
 
 

@@ -35,7 +35,8 @@ from debc_ros.core import tuning
 from debc_ros.core.batch import simulate_batch
 from debc_ros.core.controllers import DEFAULT_PRESET, REGISTRY
 from debc_ros.core.controllers.fair import fair_result
-from debc_ros.core.reproduction import CASES, CLAIMS, condition_name, judge, summarize
+from debc_ros.core.reproduction import (CASES, CLAIMS, condition_name, judge, reason_lines,
+                                        summarize)
 from debc_ros.core.simulator import simulate
 import numpy as np
 
@@ -189,10 +190,7 @@ def markdown(report: dict[str, Any]) -> str:
             f"{_interval(m['chattering_steady_phi'], 0)} | "
             f"{_interval(m['chattering_steady_ell'], 0)} |")
     lines += ['', "Why, per preset and condition (paper's arm):", '']
-    for cond, vs in report['verdicts'].items():
-        for v in vs:
-            lines.append(f"- {cond}, ({v['claim']}): "
-                         f"{'holds' if v['holds'] else 'does not hold'} - {v['reason']}")
+    lines += reason_lines(report['verdicts'])
     return '\n'.join(lines) + '\n'
 
 

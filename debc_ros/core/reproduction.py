@@ -174,11 +174,14 @@ def markdown(report: dict) -> str:
     for claim, text in CLAIMS.items():
         lines.append(f'| ({claim}) {text} | {report["summary"][claim]} |')
     lines += ['', 'Why, per condition:', '']
-    for cond, vs in report['verdicts'].items():
-        for v in vs:
-            lines.append(f"- {cond}, ({v['claim']}): {'holds' if v['holds'] else 'does not hold'}"
-                         f" - {v['reason']}")
+    lines += reason_lines(report['verdicts'])
     return '\n'.join(lines) + '\n'
+
+
+def reason_lines(verdicts: Mapping[str, list[dict]]) -> list[str]:
+    """One markdown item per verdict, condition by condition, with its reason."""
+    return [f"- {cond}, ({v['claim']}): {'holds' if v['holds'] else 'does not hold'}"
+            f" - {v['reason']}" for cond, vs in verdicts.items() for v in vs]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -76,6 +76,15 @@ def test_switch_scenario_marks_the_instant_and_the_jump(tmp_path: Path):
     assert run['offline'] is None
 
 
+def _assert_equals_offline(run: dict, samples: int) -> None:
+    """Assert a lockstep run is simulate(delay_steps=0) number for number (README: 2e-13)."""
+    ros, offline = run['metrics'], run['offline']
+    assert ros['samples'] == offline['samples'] == samples, run
+    assert ros.keys() == offline.keys()
+    for key, value in offline.items():
+        assert ros[key] == pytest.approx(value, rel=2e-13, abs=1e-300), (run, key)
+
+
 def _report_of(out) -> Path:
     assert out.returncode == 0, out.stderr[-2000:]
     assert 'Traceback' not in out.stderr
@@ -100,10 +109,7 @@ def test_saturation_scenario_runs_every_law_with_and_without_anti_windup(tmp_pat
         ('smc', '400 / 500 A'), ('computed_torque', '400 / 500 A')]
     limits = PlantLimits(effort=(400.0, 500.0))
     for run in runs:
-        ros, offline = run['metrics'], run['offline']
-        assert ros['samples'] == offline['samples'] == 1201, run['variant']
-        for key, value in offline.items():
-            assert ros[key] == pytest.approx(value, rel=2e-13, abs=1e-300), (run, key)
+        _assert_equals_offline(run, 1201)
         gains = {} if 'anti-windup' not in run['variant'] else \
             {'anti_windup': run['variant'].endswith('on')}
         expected = summarize(simulate(run['controller'], 'disturbed', duration=duration,
@@ -171,10 +177,7 @@ def test_compare_runs_the_fair_presets_beside_the_defaults_with_overlays(tmp_pat
         ('debc', '', 'nominal'), ('debc', '', 'disturbed'),
         ('debc', 'fair', 'nominal'), ('debc', 'fair', 'disturbed')]
     for run in runs:
-        ros, offline = run['metrics'], run['offline']
-        assert ros['samples'] == offline['samples'] == 501
-        for key, value in offline.items():
-            assert ros[key] == pytest.approx(value, rel=2e-13, abs=1e-300), (run, key)
+        _assert_equals_offline(run, 501)
     # The fair preset is another law: its runs differ from the default's.
     assert runs[3]['metrics']['rms_error_phi'] != runs[1]['metrics']['rms_error_phi']
     assert set(data['preset_verdicts']) == {'fair'}

@@ -292,3 +292,12 @@ def test_a_preset_set_is_judged_again_with_the_defaults_of_the_other_laws(tmp_pa
     assert '| debc | disturbed | ROS | 2.87e-04 | 0.0000 | 6.00e-04 | 4.00e-04 | 114.3 |' in \
         (tmp_path / 'report.md').read_text()
     assert [r['preset'] for r in data['runs']][-1] == 'fair'
+
+
+def test_a_switch_segment_is_named_by_its_diagnostic_labels():
+    from debc_ros.bag.report import _law_of
+    from debc_ros.core.controllers import REGISTRY
+    for name, cls in REGISTRY.items():
+        assert _law_of(list(cls.diagnostic_labels)) == name
+    assert _law_of(['a', 'b']) == 'a, b'
+    assert _law_of([]) == ''

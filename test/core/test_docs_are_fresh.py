@@ -217,3 +217,16 @@ def test_fair_comparison_today_is_the_reproduction(report, fair_report):
             assert {k: row[k] for k in ('failures', 'success_rate', 'median', 'p95',
                                         'metrics')} == \
                 {k: held[k] for k in ('failures', 'success_rate', 'median', 'p95', 'metrics')}
+
+
+def test_fair_comparison_command_prints_the_page_and_writes_the_json(monkeypatch, capsys,
+                                                                     tmp_path):
+    # The stored report stands in for a fresh run (the tests above hold them equal).
+    fair_report = json.loads((ROOT / 'docs' / 'fair-comparison.json').read_text('utf-8'))
+    monkeypatch.setattr(comparison, 'run', lambda: fair_report)
+    out = tmp_path / 'fair.json'
+    assert comparison.main(['--json', str(out)]) == 0
+    assert capsys.readouterr().out == comparison.markdown(fair_report)
+    assert out.read_text() == json.dumps(fair_report, indent=1) + '\n'
+    assert comparison.main([]) == 0
+    assert capsys.readouterr().out == comparison.markdown(fair_report)

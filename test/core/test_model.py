@@ -18,7 +18,8 @@ import math
 
 from debc_ros.core.disturbance import disturbance_case
 from debc_ros.core.model import acceleration, ArmParameters, ArmPlant, check_state, dynamics, \
-    lumped_disturbance, MAX_LENGTH, MAX_RATE, PlantStateError, rk4_step, TRUE_PARAMETERS
+    lumped_disturbance, MAX_LENGTH, MAX_RATE, PlantLimits, PlantStateError, rk4_step, \
+    TRUE_PARAMETERS
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -170,3 +171,18 @@ def test_a_stage_reaching_zero_length_stops_the_step_at_its_time(ell, stage_time
         rk4_step(FALLING, (0.0, 0.0, ell, -1.0), 0.0, -2.0, 1.0, 2 * H)
     assert str(error.value) == (f'arm length ell=0 m <= 0 at t={stage_time} s: the model is '
                                 'singular')
+
+
+def test_limits_from_parameter_lists():
+    assert PlantLimits.from_lists([], []) == PlantLimits(None, None)
+    limits = PlantLimits.from_lists([0.5, 1.5], [400.0, 500.0])
+    assert limits == PlantLimits((0.5, 1.5), (400.0, 500.0))
+    assert type(limits.ell) is tuple and type(limits.effort) is tuple
+    assert PlantLimits.from_lists([], [300.0, 200.0]) == PlantLimits(None, (300.0, 200.0))
+    assert PlantLimits.from_lists([0.6, 1.4], []) == PlantLimits((0.6, 1.4), None)
+    with pytest.raises(ValueError, match=r'^ell_limits must be empty or have 2 elements, '
+                                         r'got \[0\.5\]$'):
+        PlantLimits.from_lists([0.5], [])
+    with pytest.raises(ValueError, match=r'^effort_limits must be empty or have 2 elements, '
+                                         r'got \[1\.0, 2\.0, 3\.0\]$'):
+        PlantLimits.from_lists([], [1.0, 2.0, 3.0])

@@ -18,7 +18,7 @@ import math
 
 from debc_ros.core.disturbance import AxisDisturbance, Disturbance, disturbance_case, \
     disturbance_from_lists, Sinusoid
-from debc_ros.core.metrics import compute_metrics
+from debc_ros.core.metrics import compute_metrics, reacquisition_time
 from debc_ros.core.reference import JointSinusoid, ReferenceSample, SinusoidReference
 import numpy as np
 import pytest
@@ -208,3 +208,27 @@ def test_disturbance_from_lists():
     with pytest.raises(ValueError) as error:
         disturbance_case('windy')
     assert str(error.value) == "unknown disturbance case 'windy'; known: disturbed, nominal"
+
+
+def test_reacquisition_is_the_first_instant_tracking_stays_in_the_band_for_hold():
+    t = np.arange(0, 401) / 100.0            # 0 .. 4 s at 100 Hz
+    e = np.zeros((t.size, 2))
+    e[t < 2.0, 0] = 0.5                      # phi out of the band until 2 s
+    e[(t >= 1.2) & (t < 1.45), 0] = 0.0      # a visit of 0.25 s
+    e[(t >= 2.5) & (t < 2.8), 1] = -0.25     # ell out of its band for 0.3 s
+    q_d = np.zeros_like(e)
+    bound = (0.125, 0.0625)      # binary fractions: the edge test is exact
+    assert reacquisition_time(t, e, q_d, 1.0, bound, hold=0.4) == 2.0
+    assert reacquisition_time(t, e, q_d, 1.0, bound, hold=0.2) == 1.2
+    assert reacquisition_time(t, e, q_d, 1.3, bound, hold=0.1) == 1.3
+    # Leaving the band after 0.49 s restarts the count: re-entered at 2.8 s.
+    assert reacquisition_time(t, e, q_d, 1.0, bound) == 2.8
+    assert reacquisition_time(t, e, q_d, 3.0, bound) == 3.0
+    # The band's edge is inside; q and q_d enter only through their difference.
+    edge = np.where(e != 0.0, np.array(bound), 0.0)
+    assert reacquisition_time(t, edge + 1.0, q_d + 1.0, 0.0, bound) == 0.0
+    assert reacquisition_time(t, e, q_d, 1.0, (0.125, 0.3), hold=1.0) == 2.0
+    assert reacquisition_time(t, e, q_d, 1.0, bound, hold=1.5) is None
+    assert reacquisition_time(t, e, q_d, 3.8, bound, hold=0.2) == 3.8
+    assert reacquisition_time(t, e, q_d, 3.85, bound, hold=0.2) is None
+    assert type(reacquisition_time(t, e, q_d, 1.0, bound)) is float

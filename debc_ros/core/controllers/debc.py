@@ -89,11 +89,6 @@ def equation_27_real_roots(k_rate: float, k_pos: float, p: np.ndarray,
     return out
 
 
-def estimator_bandwidth(k_o: np.ndarray) -> float:
-    """Return lambda = K_o B (1/s), the rate at which the estimation error decays."""
-    return float((k_o @ B)[0, 0])
-
-
 def lyapunov_row(k_rate, k_pos, q11, q22) -> tuple:
     """
     Return (p11, p21, p22) of P with A_d^T P + P A_d = -diag(q11, q22), in closed form.

@@ -89,7 +89,7 @@ REFERENCE_LABELS = ('phi_d', 'ell_d', 'phi_d_dot', 'ell_d_dot', 'phi_d_ddot', 'e
 DISTURBANCE_LABELS = ('w_phi', 'w_ell')
 # Loop statistics per sample: s of wall clock except the counters (cumulative counts).
 LOOP_STATS_LABELS = ('period', 'exec_time', 'latency', 'arrival', 'overruns', 'stale_states',
-                     'skipped', 'ref_offset')
+                     'skipped', 'ref_offset', 'withheld')
 
 
 class PlantState(IntEnum):
@@ -117,11 +117,12 @@ _STATE_TEXT = {
 # Status of the plant: state, then counters; origin = stamp (s) of plant time 0, NaN until
 # the plant runs; time = plant time (s) of the newest state.
 # contact: -1 at the lower end stop, +1 at the upper, 0 free; braking: 1 while the brake
-# holds the arm (command timeout with timeout_action brake).
+# holds the arm (command timeout with timeout_action brake); latch_delay: realtime, s after a
+# grid instant until which the plant waits for that period's command (0 in lockstep).
 PLANT_STATUS_LABELS = ('state', 'origin', 'time', 'commands', 'rejected_nonfinite',
                        'rejected_length', 'watchdog_trips', 'steps', 'late_ticks',
                        'missed_steps', 'held_commands', 'saturated_steps', 'contact_steps',
-                       'resets', 'discarded_after_reset', 'contact', 'braking')
+                       'resets', 'discarded_after_reset', 'contact', 'braking', 'latch_delay')
 
 
 # Lockstep runs: a late command on a loaded machine must not count as a dead controller (the run

@@ -222,7 +222,8 @@ def _write_windowed(path: Path | str, duration: float, rate: float, topics: tupl
             else:
                 names = ('w_hat_phi', 'w_hat_ell', 'e_phi', 'e_ell')
                 diag = np.concatenate((0.95 * w, [lag, lag]))
-            stats = np.array([1e-3, 5e-5, 4e-4, 1e-4, 0.0, 0.0, 0.0, 0.0])
+            stats = np.zeros(len(LOOP_STATS_LABELS))
+            stats[:4] = (1e-3, 5e-5, 4e-4, 1e-4)   # period, exec_time, latency, arrival
             add(TELEMETRY, (TIME, *names, *LOOP_STATS_LABELS),
                 np.concatenate(([t], diag, stats)), ns)
             add(DISTURBANCE, (TIME, *DISTURBANCE_LABELS), np.concatenate(([t], w)), ns)

@@ -25,9 +25,11 @@ ahead), so the command is out a law evaluation after the state, not at a timer t
   is ignored, so there is one command per plant step.
 * ``realtime``: plant time is the stamp minus the plant's ``origin`` (``/plant_simulator/status``;
   0 while the plant waits for its first command). The plant latches the command at its next
-  tick: one sample of delay, ``simulate(delay_steps=1)``. A state that is not newer in plant
-  time than the last one used is counted stale and not answered; a 1 s wall-clock timer only
-  notices that states stopped coming.
+  tick: one sample of delay, ``simulate(delay_steps=1)``. Every state is answered, in order; a
+  command the plant no longer waits for (the plant's ``latch_delay`` after the next grid
+  instant has passed) is withheld and counted. A state that is not newer in plant time than
+  the last one used is counted stale and not answered; a 1 s wall-clock timer only notices that
+  states stopped coming.
 
 No command is published before both a state and a reference have arrived. ``controller_type``
 switches the law at the next sample: the new law is built from its current gain parameters and
@@ -103,6 +105,8 @@ OVERRUN_WARN_SHARE = 0.01
 REFERENCE_BUFFER = 100_000
 # Lockstep: warn when a state has waited this long (s, wall clock) for its reference.
 STARVED_AFTER = 1.0
+# Realtime: states queued for answering after a stall (the plant catches up as many periods).
+REALTIME_STATE_DEPTH = 100
 
 
 class StateSample(NamedTuple):
@@ -201,16 +205,21 @@ class ControllerNode(SetupNode):
         self._references = deque(maxlen=REFERENCE_BUFFER)  # (plant time ns, sample), increasing
         self._older = None  # newest reference dropped from the buffer as too old
         self._tolerance_ns = self.period_ns // 4
-        self._counts = {'overruns': 0, 'stale_states': 0, 'skipped': 0, 'nonfinite': 0}
+        self._counts = {'overruns': 0, 'stale_states': 0, 'skipped': 0, 'nonfinite': 0,
+                        'withheld': 0}
+        # Realtime: ns after a grid instant until which the plant waits for that period's
+        # command (its status' latch_delay); None: not known, every command is sent.
+        self._latch_delay_ns: int | None = None
         self._last_tick = None
         self._origin_ns = 0 if self.lockstep else None
 
         self._cmd_pub = self.create_publisher(Float64MultiArray, COMMANDS, DEPTH)
         self._telemetry_pub = self.create_publisher(Float64MultiArray, TELEMETRY, DEPTH)
         self._telemetry = None
-        # Lockstep must see every message; realtime only ever uses the newest state.
+        # Every state is answered, in order, as the offline law sees every sample (realtime:
+        # a backlog of up to REALTIME_STATE_DEPTH states after a stall; older ones are lost).
         self.create_subscription(JointState, JOINT_STATES, self._on_state,
-                                 DEPTH if self.lockstep else 1, raw=True)
+                                 DEPTH if self.lockstep else REALTIME_STATE_DEPTH, raw=True)
         self.create_subscription(Float64MultiArray, REFERENCE, self._on_reference, DEPTH)
         self.wall = wall_clock()
         self._check = None             # the last sampled-data check result
@@ -285,6 +294,8 @@ class ControllerNode(SetupNode):
         self._resets = resets
         if self.lockstep:
             return
+        latch = status.get('latch_delay', math.nan)
+        self._latch_delay_ns = round(latch * 1e9) if math.isfinite(latch) else None
         origin = status.get('origin', math.nan)
         waiting = status.get('state') == PlantState.WAITING
         self._origin_ns = None if waiting or not math.isfinite(origin) else \
@@ -400,7 +411,10 @@ class ControllerNode(SetupNode):
             self.get_logger().error(f'{self.law.name} returned a non-finite input '
                                     f'[{u1}, {u2}]: not published', throttle_duration_sec=1.0)
             return
-        self._cmd_pub.publish(command_cdr(u1, u2))
+        if self._too_late(state.stamp):
+            self._counts['withheld'] += 1
+        else:
+            self._cmd_pub.publish(command_cdr(u1, u2))
         done = time.perf_counter()
         if self.lockstep:
             latency = done - received
@@ -419,11 +433,24 @@ class ControllerNode(SetupNode):
         c = self._counts
         if self._telemetry.add((t, *self.law.diagnostics, period, done - start, latency, arrival,
                                 float(c['overruns']), float(c['stale_states']),
-                                float(c['skipped']), (ref_item[0] - t_ns) / 1e9)):
+                                float(c['skipped']), (ref_item[0] - t_ns) / 1e9,
+                                float(c['withheld']))):
             self._publish_telemetry()
         if self._check_due:
             self._check_due = False
             self._sampled_check(x, ref)
+
+    def _too_late(self, stamp: int) -> bool:
+        """
+        Realtime: the plant has stopped waiting for the command answering the state at stamp.
+
+        It would take that command for a later period, where it is one or more samples old and
+        looks on time; withheld, the plant holds its previous command and counts it, and every
+        command it does take answers the state before its period (docs/nodes.md).
+        """
+        if self.lockstep or self._latch_delay_ns is None or self._origin_ns is None:
+            return False
+        return self.wall.now().nanoseconds > stamp + self.period_ns + self._latch_delay_ns
 
     def _publish_telemetry(self) -> None:
         if self._telemetry is not None and len(self._telemetry):

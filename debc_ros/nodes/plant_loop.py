@@ -342,4 +342,4 @@ class PlantLoop:
         origin = float('nan') if self.origin_ns is None else self.origin_ns / 1e9
         c = self.counts
         return (float(self.state), origin, self.time, *(float(c[k]) for k in COUNTERS),
-                float(self.contact), float(self.braking))
+                float(self.contact), float(self.braking), self.latch_delay_ns / 1e9)

@@ -248,3 +248,38 @@ def test_wire_bytes_are_the_messages_rclpy_would_publish():
         conv.command_from_cdr(serialize_message(three))
     with pytest.raises(conv.CommandValueError):
         conv.command_from_cdr(conv.command_cdr(math.inf, 0.0))
+
+
+def test_realtime_controller_withholds_a_command_past_the_plants_deadline(context):
+    """The law runs for every state; a command the plant would take too late is not sent."""
+    from debc_ros.contract import PLANT_STATUS_LABELS, PlantState
+    node = ControllerNode(context=context)
+    sent = []
+    node._cmd_pub.publish = sent.append
+    try:
+        period = 1_000_000
+        now = node.wall.now().nanoseconds // period * period
+        origin = now - 500 * period
+        status = dict.fromkeys(PLANT_STATUS_LABELS, 0.0)
+        status.update(state=float(PlantState.RUNNING), origin=origin / 1e9, latch_delay=9e-4)
+        node._on_status(conv.fill_stamped(conv.stamped_array_msg(PLANT_STATUS_LABELS),
+                                          now / 1e9, [status[k] for k in PLANT_STATUS_LABELS]))
+        ref = SinusoidReference()
+        node._on_reference(conv.reference_window_msg(
+            [(k / 1000, ref(k / 1000)) for k in range(495, 2000)]))
+        x = (0.1, 0.0, 1.0, 0.0)
+        # 3 periods old: its deadline (stamp + 1.9 periods) has passed.
+        node._on_state(conv.joint_state_cdr(now - 3 * period, x, (0.0, 0.0)))
+        assert sent == [] and node._counts['withheld'] == 1 and node._samples == 1
+        # Its successor, stamped 1 s ahead, is in time.
+        node._on_state(conv.joint_state_cdr(now + 1000 * period, x, (0.0, 0.0)))
+        assert len(sent) == 1 and node._counts['withheld'] == 1 and node._samples == 2
+        # A plant that does not say when it stops waiting gets every command.
+        del status['latch_delay']
+        labels = tuple(status)
+        node._on_status(conv.fill_stamped(conv.stamped_array_msg(labels), now / 1e9,
+                                          [status[k] for k in labels]))
+        node._on_state(conv.joint_state_cdr(now + 1001 * period, x, (0.0, 0.0)))
+        assert len(sent) == 2 and node._counts['withheld'] == 1
+    finally:
+        node.destroy_node()

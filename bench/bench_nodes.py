@@ -303,6 +303,7 @@ def run_realtime(observer: Observer, executor: str, log_dir: Path, duration: flo
         period = stats.column('period')[keep]
         latency = stats.column('latency')[keep]
         stale = stats.column('stale_states')[keep]
+        withheld = stats.column('withheld')[keep]
         result.update({
             'samples': int(keep.sum()),
             'periods_over_1.5x_share': float((period > 1.5 / RATE).mean()),
@@ -310,6 +311,7 @@ def run_realtime(observer: Observer, executor: str, log_dir: Path, duration: flo
                            'p99': round(percentile(latency, 99) * 1e3, 3),
                            'max': round(float(latency.max()) * 1e3, 3)},
             'stale_state_share': float((stale[-1] - stale[0]) / max(1, keep.sum())),
+            'withheld_command_share': float((withheld[-1] - withheld[0]) / max(1, keep.sum())),
         })
     return result
 

@@ -319,7 +319,7 @@ class ControllerNode(SetupNode):
             if stamp > self._last_stamp:
                 self._try_sample()
             return
-        arrival = (self.wall.now().nanoseconds - stamp) / 1e9
+        arrival = (time.time_ns() - stamp) / 1e9   # system time, as the wall clock reads it
         if self._origin_ns is None:
             # The plant waits at plant time 0 until the first command; if the first command
             # is out, it answered this stamp: the plant's origin.
@@ -419,7 +419,7 @@ class ControllerNode(SetupNode):
         if self.lockstep:
             latency = done - received
         else:
-            latency = (self.wall.now().nanoseconds - state.stamp) / 1e9
+            latency = (time.time_ns() - state.stamp) / 1e9
             if self._last_stamp < 0 and self._origin_ns is None:
                 self._first_stamp = state.stamp
         self._last_u = (u1, u2)
@@ -450,7 +450,7 @@ class ControllerNode(SetupNode):
         """
         if self.lockstep or self._latch_delay_ns is None or self._origin_ns is None:
             return False
-        return self.wall.now().nanoseconds > stamp + self.period_ns + self._latch_delay_ns
+        return time.time_ns() > stamp + self.period_ns + self._latch_delay_ns
 
     def _publish_telemetry(self) -> None:
         if self._telemetry is not None and len(self._telemetry):

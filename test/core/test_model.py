@@ -15,11 +15,12 @@
 """Plant model: RK4 against scipy, failure modes, parameter checks."""
 
 import math
+import re
 
 from debc_ros.core.disturbance import disturbance_case
-from debc_ros.core.model import acceleration, ArmParameters, ArmPlant, check_state, dynamics, \
-    lumped_disturbance, MAX_LENGTH, MAX_RATE, PlantLimits, PlantStateError, rk4_step, \
-    TRUE_PARAMETERS
+from debc_ros.core.model import acceleration, ArmParameters, ArmPlant, brake, BRAKE_DAMPING, \
+    check_state, dynamics, lumped_disturbance, MAX_LENGTH, MAX_RATE, PlantLimits, \
+    PlantStateError, rk4_step, TRUE_PARAMETERS
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -186,3 +187,38 @@ def test_limits_from_parameter_lists():
     with pytest.raises(ValueError, match=r'^effort_limits must be empty or have 2 elements, '
                                          r'got \[1\.0, 2\.0, 3\.0\]$'):
         PlantLimits.from_lists([], [1.0, 2.0, 3.0])
+
+
+def test_the_brake_damps_each_velocity_by_its_own_time_constant():
+    p = ArmParameters(mass=2.0)
+    x = (0.3, 2.0, 1.25, -0.5)
+    dt, (d_phi, d_ell) = 1e-3, BRAKE_DAMPING
+    got = brake(p, x, dt)
+    assert got[0] == 0.3 and got[2] == 1.25
+    assert got[1] == 2.0 * math.exp(-d_phi * dt / (2.0 * 1.25 * 1.25))
+    assert got[3] == -0.5 * math.exp(-d_ell * dt / 2.0)
+    slow = (0.3, 2.0 * math.exp(-3.0 * dt / 3.125), 1.25, -0.5 * math.exp(-7.0 * dt / 2.0))
+    assert brake(p, x, dt, (3.0, 7.0)) == slow
+    assert 0.0 < got[1] < 2.0 and -0.5 < got[3] < 0.0
+
+
+@pytest.mark.parametrize('ell', [(0.0, 1.0), (1.0, 1.0), (1.0, 0.5), (math.nan, 1.0),
+                                 (0.5, math.inf)])
+def test_end_stops_must_be_an_interval_of_positive_lengths(ell):
+    text = re.escape(', '.join(map(str, ell)))
+    with pytest.raises(ValueError, match=r'^ell_limits must be \[min, max\] with 0 < min < max '
+                                         r'\(m\), got \[' + text):
+        PlantLimits(ell, None)
+
+
+@pytest.mark.parametrize('effort', [(0.0, 1.0), (1.0,), (1.0, 2.0, 3.0), (math.nan, 1.0),
+                                    (1.0, -2.0)])
+def test_current_limits_must_be_two_positive_values(effort):
+    text = re.escape(', '.join(map(str, effort)))
+    with pytest.raises(ValueError, match=r'^effort_limits must be \[u1_max, u2_max\], both > 0 '
+                                         r'\(A\), got \[' + text):
+        PlantLimits(None, effort)
+
+
+def test_small_limits_are_limits():
+    assert PlantLimits((0.1, 0.2), (0.5, 0.25)).effort == (0.5, 0.25)

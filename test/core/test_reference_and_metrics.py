@@ -232,3 +232,9 @@ def test_reacquisition_is_the_first_instant_tracking_stays_in_the_band_for_hold(
     assert reacquisition_time(t, e, q_d, 3.8, bound, hold=0.2) == 3.8
     assert reacquisition_time(t, e, q_d, 3.85, bound, hold=0.2) is None
     assert type(reacquisition_time(t, e, q_d, 1.0, bound)) is float
+    # Held for exactly hold s by the last sample (binary fractions: no rounding) counts.
+    t8 = np.arange(9) * 0.125
+    e8 = np.zeros((9, 2))
+    e8[t8 < 0.5, 0] = 1.0
+    assert reacquisition_time(t8, e8, np.zeros_like(e8), 0.0, bound, hold=0.5) == 0.5
+    assert reacquisition_time(t8, e8, np.zeros_like(e8), 0.0, bound, hold=0.625) is None

@@ -1,0 +1,121 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The loop models check_loop judges, on a model whose numbers tell the joints apart."""
+
+import dataclasses
+import itertools
+
+from debc_ros.core.controllers import DEFAULT_BOUNDS, make_controller
+from debc_ros.core.controllers.debc import equation_27_real_roots, lyapunov_p
+from debc_ros.core.controllers.fair import fair_gains, fair_result
+from debc_ros.core.disturbance import disturbance_case
+from debc_ros.core.model import brake, NOMINAL_PARAMETERS, plant_step, PlantLimits, rk4_step, \
+    TRUE_PARAMETERS
+from debc_ros.core.reference import SinusoidReference
+from debc_ros.core.sampled import check_loop, feedforward_input, feedforward_peak
+from debc_ros.core.simulator import REST_AT_START
+import numpy as np
+import pytest
+
+# Input gains whose ratios to the bounds differ per joint, and a mass that is not 1.
+MODEL = dataclasses.replace(NOMINAL_PARAMETERS, mass=2.0, alpha_m=0.3, k_m=0.9)
+X = (0.2, 0.1, 1.25, 0.0)
+
+
+@pytest.mark.parametrize('law', ['computed_torque', 'adaptive'])
+def test_model_inverting_laws_face_the_true_over_the_model_input_gain(law):
+    loops = make_controller(law, 1e-3, model=MODEL).loop_model(X, SinusoidReference()(0.0))
+    b = DEFAULT_BOUNDS
+    assert loops[0].gain_range == (b.alpha_m[0] / 0.3, b.alpha_m[1] / 0.3)
+    assert loops[1].gain_range == (b.k_m[0] / 0.9, b.k_m[1] / 0.9)
+    assert loops[0].gain_range != loops[1].gain_range
+
+
+def test_debc_faces_the_true_arms_input_gain_per_unit_of_its_model():
+    ctl = make_controller('debc', 1e-3, preset='paper', model=MODEL)
+    phi, ell = ctl.loop_model(X, SinusoidReference()(0.0))
+    b = DEFAULT_BOUNDS
+    assert ell.gain_range == (b.k_m[0] / 2.0, b.k_m[1] / 2.0)
+    assert phi.gain_range == (b.alpha_m[0] / (2.0 * b.ell[1] ** 2),
+                              b.alpha_m[1] / (2.0 * b.ell[0] ** 2))
+    assert phi.nominal_gain == 0.3 / (2.0 * 1.25 ** 2) and ell.nominal_gain == 0.9 / 2.0
+    # The paper's K_o acts on e too: the feedback row holds both of its entries.
+    for loop, (k_rate, k_pos), design in zip((phi, ell), ((16.0, 64.0), (16.0, 64.0)),
+                                             ctl.design):
+        k_e, k_e_dot = design['K_o']
+        assert k_e != 0.0
+        np.testing.assert_array_equal(loop.D, [[-(k_pos + k_e), -(k_rate + k_e_dot)]])
+
+
+def test_feedforward_peak_is_the_worst_corner_of_the_bounds_per_joint():
+    ctl = make_controller('debc', 1e-3, model=MODEL)
+    ref = SinusoidReference()
+    b = DEFAULT_BOUNDS
+
+    def brute(horizon, period=1e-3):
+        times = np.arange(max(1, round(horizon / period))) * period
+        peak = np.zeros(2)
+        for gain, stiff, fric in itertools.product((0, 1), repeat=3):
+            arm = dataclasses.replace(MODEL, alpha_m=b.alpha_m[gain], k_m=b.k_m[gain],
+                                      alpha_s=b.alpha_s[stiff], k_s=b.k_s[stiff],
+                                      alpha_f=b.alpha_f[fric], k_f=b.k_f[fric])
+            u = np.abs(np.asarray(feedforward_input(arm, ref, times)))
+            peak = np.maximum(peak, u.max(axis=1))
+        return tuple(float(v) for v in peak)
+
+    assert feedforward_peak(ctl, ref, 1e-3) == brute(1.0)
+    assert feedforward_peak(ctl, ref, 1e-3, horizon=0.25) == brute(0.25)
+    assert brute(0.25) != brute(1.0) and brute(1.0)[0] != brute(1.0)[1]
+    # A horizon shorter than a period still takes the first instant, and only it.
+    assert feedforward_peak(ctl, ref, 1e-3, horizon=1e-4) == brute(1e-3)
+    assert brute(1e-3) != brute(2e-3)
+
+
+def test_check_loop_judges_the_feedforward_over_one_second_by_default():
+    ctl = make_controller('debc', 1e-3, limits=PlantLimits(None, (400.0, 500.0)))
+    ref = SinusoidReference()
+    check = check_loop(ctl, REST_AT_START, ref(0.0), 1e-3, 1, reference=ref)
+    assert check.feedforward_peak == feedforward_peak(ctl, ref, 1e-3)
+    longer = check_loop(ctl, REST_AT_START, ref(0.0), 1e-3, 1, reference=ref, horizon=0.25)
+    assert longer.feedforward_peak == feedforward_peak(ctl, ref, 1e-3, horizon=0.25)
+    assert longer.feedforward_peak != check.feedforward_peak
+
+
+def test_equation_27_takes_gamma_one_unless_told():
+    p = lyapunov_p(16.0, 64.0, 60.0 * np.eye(2))
+    default = equation_27_real_roots(16.0, 64.0, p)
+    assert [r.tolist() for r in default] == \
+        [r.tolist() for r in equation_27_real_roots(16.0, 64.0, p, 1.0)]
+    assert [r.tolist() for r in default] != \
+        [r.tolist() for r in equation_27_real_roots(16.0, 64.0, p, 2.0)]
+
+
+def test_fair_gains_are_a_copy_of_the_committed_result():
+    gains = fair_gains('smc')
+    assert gains == fair_result()['controllers']['smc']['gains']
+    gains['lambda1'] = -1.0
+    assert fair_gains('smc')['lambda1'] == fair_result()['controllers']['smc']['gains'][
+        'lambda1'] != -1.0
+
+
+def test_a_braking_step_is_the_free_step_then_the_brake_then_the_stops():
+    limits = PlantLimits((0.5, 1.5), None)
+    x = (0.4, 1.5, 1.0, 0.3)
+    d = disturbance_case('disturbed')
+    free = rk4_step(TRUE_PARAMETERS, x, 50.0, -20.0, 0.25, 1e-3, d)
+    got, contact = plant_step(TRUE_PARAMETERS, x, 50.0, -20.0, 0.25, 1e-3, d, limits,
+                              braking=True)
+    assert (got, contact) == limits.stop(brake(TRUE_PARAMETERS, free, 1e-3))
+    assert got != plant_step(TRUE_PARAMETERS, x, 50.0, -20.0, 0.25, 1e-3, d, limits)[0]

@@ -7,7 +7,7 @@ plant_simulator:
     case: nominal                # nominal | disturbed | custom (disturbance.* below)
     x0: [3.141592653589793, 0.0, 1.0, 0.0]  # [phi, phi_dot, ell, ell_dot], at rest upright
     command_timeout: 0.1         # s without a valid command before the safe input u = [0, 0] A
-    latch_phase: 0.5             # realtime: wait this share of a period for a late command
+    latch_phase: 0.9             # realtime: wait this share of a period for a late command
     wait_for_first_command: true # realtime: hold x0 until the controller is there
     status_rate: 10.0            # Hz, ~/status
     publish_disturbance: true    # ~/disturbance, the true lumped disturbance w

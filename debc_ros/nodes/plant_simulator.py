@@ -103,7 +103,7 @@ PLANT_PARAMETERS = (
     ParamSpec('effort_limits', list(DEFAULT_EFFORT_LIMITS), 'current limits [u1_max, u2_max] '
               '(A); the applied input saturates; empty: none (the paper model)', 1.0e-9, 1.0e9,
               read_only=True),
-    ParamSpec('latch_phase', 0.5, 'realtime: the share of a period after each grid instant '
+    ParamSpec('latch_phase', 0.9, 'realtime: the share of a period after each grid instant '
               'that the plant waits for the command answering the previous state; it applies it '
               'from the grid instant (simulate(delay_steps=1)), after the deadline it holds the '
               'previous command (counted as held_commands); 0: latch at the tick', 0.0, 0.9,

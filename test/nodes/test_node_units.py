@@ -20,6 +20,7 @@ spun, so these run in a fraction of a second.
 """
 
 import math
+import time
 
 from debc_ros.core.disturbance import disturbance_case
 from debc_ros.core.params import ParameterError, ParamSpec
@@ -282,4 +283,8 @@ def test_realtime_controller_withholds_a_command_past_the_plants_deadline(contex
         node._on_state(conv.joint_state_cdr(now + 1001 * period, x, (0.0, 0.0)))
         assert len(sent) == 2 and node._counts['withheld'] == 1
     finally:
+        # The first sample started the sampled-data check in a thread: let it finish first.
+        deadline = time.monotonic() + 30.0
+        while node._check is None and time.monotonic() < deadline:
+            time.sleep(0.01)
         node.destroy_node()

@@ -119,3 +119,39 @@ def test_a_braking_step_is_the_free_step_then_the_brake_then_the_stops():
                               braking=True)
     assert (got, contact) == limits.stop(brake(TRUE_PARAMETERS, free, 1e-3))
     assert got != plant_step(TRUE_PARAMETERS, x, 50.0, -20.0, 0.25, 1e-3, d, limits)[0]
+
+
+def _effort_text(check, ctl, x, ref, effort, reference=None):
+    u = ctl.step(ctl.state, 0.0, x, ref)
+    here = all(abs(v) <= m for v, m in zip((u.u1, u.u2), effort))
+    text = (f'; effort limits {effort[0]:g} / {effort[1]:g} A, input here {u.u1:.0f} / '
+            f'{u.u2:.0f} A ({"within" if here else "saturates"})')
+    if reference is not None:
+        peak = feedforward_peak(ctl, reference, 1e-3)
+        fits = all(p <= m for p, m in zip(peak, effort))
+        text += (f', the reference needs up to {peak[0]:.0f} / {peak[1]:.0f} A within the '
+                 f'stated bounds ({"fits" if fits else "SATURATES in steady tracking"})')
+    return text
+
+
+def test_check_loop_reports_the_input_and_the_feedforward_against_the_limits():
+    ref = SinusoidReference()
+    x = (0.2, 0.0, 1.1, 0.0)
+    ctl = make_controller('debc', 1e-3)
+    u = ctl.step(ctl.state, 0.0, x, ref(0.0))
+    peak = feedforward_peak(ctl, ref, 1e-3)
+    assert round(u.u1) != round(u.u2) and round(peak[0]) != round(peak[1])
+    # The limits at the input itself and at the peak itself: both count as within.
+    for effort, fits_here, fits in (((abs(u.u1), abs(u.u2)), True, peak[0] <= abs(u.u1)),
+                                    ((abs(u.u1) * 0.99, 1e4), False, peak[0] <= abs(u.u1) * .99),
+                                    ((peak[0], peak[1] * 2), abs(u.u1) <= peak[0], True),
+                                    ((peak[0] * 0.99, 1e4), abs(u.u1) <= peak[0] * .99, False)):
+        check = check_loop(ctl, x, ref(0.0), 1e-3, 1, limits=PlantLimits(None, effort),
+                           reference=ref)
+        assert check.message.endswith(_effort_text(check, ctl, x, ref(0.0), effort, ref))
+        assert (check.input_fits, check.fits_limits) == (fits_here, fits)
+        assert check.command == (float(u.u1), float(u.u2)) and check.feedforward_peak == peak
+    bare = check_loop(ctl, x, ref(0.0), 1e-3, 1, limits=PlantLimits(None, (400.0, 500.0)))
+    assert bare.message.endswith(_effort_text(bare, ctl, x, ref(0.0), (400.0, 500.0)))
+    assert bare.message.startswith('debc at 1000 Hz with 1 sample(s) of delay: ')
+    assert bare.feedforward_peak is None and bare.fits_limits is None

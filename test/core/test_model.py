@@ -222,3 +222,12 @@ def test_current_limits_must_be_two_positive_values(effort):
 
 def test_small_limits_are_limits():
     assert PlantLimits((0.1, 0.2), (0.5, 0.25)).effort == (0.5, 0.25)
+
+
+def test_the_end_stops_hold_the_length_at_the_stop_itself():
+    limits = PlantLimits((0.5, 1.5), None)
+    assert limits.stop((0.1, 0.2, 0.5, -0.3)) == ((0.1, 0.2, 0.5, 0.0), -1)
+    assert limits.stop((0.1, 0.2, 1.5, 0.3)) == ((0.1, 0.2, 1.5, 0.0), 1)
+    assert limits.stop((0.1, 0.2, 0.5, 0.3)) == ((0.1, 0.2, 0.5, 0.3), -1)
+    assert limits.stop((0.1, 0.2, 1.0, -0.3)) == ((0.1, 0.2, 1.0, -0.3), 0)
+    assert PlantLimits(None, (1.0, 1.0)).stop((0.1, 0.2, 9.0, 0.3)) == ((0.1, 0.2, 9.0, 0.3), 0)

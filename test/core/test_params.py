@@ -15,8 +15,10 @@
 """The parameter schema every controller and node reads: coercion, ranges and the reasons."""
 
 import math
+import re
 
 from debc_ros.core.params import ParameterError, ParamSpec, validate_all
+import numpy as np
 import pytest
 
 GAIN = ParamSpec('k1', 16.0, 'rate gain', 0.0, 100.0)
@@ -73,3 +75,19 @@ def test_validate_all_overlays_defaults_and_refuses_unknown_names():
     assert str(error.value) == 'unknown parameter(s) a, k9; known: k1, mode, substeps'
     with pytest.raises(ParameterError, match='substeps=11 is above its maximum 10'):
         validate_all(specs, {'substeps': 11})
+
+
+def test_a_per_run_array_is_refused_unless_a_row_of_real_numbers():
+    spec = ParamSpec('k1', 1.0, 'a gain', 0.0, 10.0)
+    for bad, shown in ((np.array([[1.0, 2.0]]), 'shape (1, 2) of float64'),
+                       (np.array(['a', 'b']), 'shape (2,) of <U1'),
+                       (np.array([1.0 + 2.0j]), 'shape (1,) of complex128')):
+        with pytest.raises(ParameterError, match=r'^k1 per run must be a 1-D array of real '
+                                                 r'numbers, got ' + re.escape(shown) + '$'):
+            spec.validate(bad)
+    got = spec.validate(np.array([1, 2]))
+    assert got.dtype == np.float64 and got.tolist() == [1.0, 2.0]
+    with pytest.raises(ParameterError, match=r'^k1 must be finite, got nan$'):
+        spec.validate(np.array([1.0, np.nan]))
+    with pytest.raises(ParameterError, match=r'^k1=11\.0 is above its maximum 10\.0$'):
+        spec.validate(np.array([1.0, 11.0]))

@@ -155,3 +155,46 @@ def test_check_loop_reports_the_input_and_the_feedforward_against_the_limits():
     assert bare.message.endswith(_effort_text(bare, ctl, x, ref(0.0), (400.0, 500.0)))
     assert bare.message.startswith('debc at 1000 Hz with 1 sample(s) of delay: ')
     assert bare.feedforward_peak is None and bare.fits_limits is None
+
+
+@pytest.mark.parametrize('model', [NOMINAL_PARAMETERS, MODEL,
+                                   dataclasses.replace(NOMINAL_PARAMETERS, alpha_m=0.3, k_m=0.3)])
+def test_smc_switching_gain_is_the_documented_worst_case_over_the_bounds(model):
+    """kappa_j = max over g in the input-gain range of (|g - 1| |u_eq| + D_j + eta) / g."""
+    from debc_ros.core.controllers.computed_torque import nominal_inverse
+    from debc_ros.core.model import acceleration
+    ctl = make_controller('smc', 1e-3, model=model, eta=2.0, d_bound_phi=30.0, d_bound_ell=20.0)
+    g = ctl.gains
+    ref = SinusoidReference()(0.4)
+    b = DEFAULT_BOUNDS
+    for x in ((0.3, -20.0, 0.9, 3.0), (-1.0, 0.5, 1.2, -0.2), (2.0, 8.0, 0.8, -6.0)):
+        e = (x[0] - ref.q[0], x[2] - ref.q[1])
+        e_dot = (x[1] - ref.q_dot[0], x[3] - ref.q_dot[1])
+        lam = (g['lambda1'], g['lambda2'])
+        s = [e_dot[j] + lam[j] * e[j] for j in range(2)]
+        v = [ref.q_ddot[j] - lam[j] * e_dot[j] for j in range(2)]
+        u0 = nominal_inverse(model, x, v[0], v[1])
+        free = acceleration(model, *x, 0.0, 0.0, 0.0, 0.0)
+        with_u0 = acceleration(model, *x, u0[0], 0.0, 0.0, 0.0)[0], \
+            acceleration(model, *x, 0.0, u0[1], 0.0, 0.0)[1]
+        u_eq = [with_u0[j] - free[j] for j in range(2)]    # the model's gain times u0
+        m_ell2 = model.mass * x[2] ** 2
+
+        def spread(c):
+            return max(abs(getattr(b, c)[0] - getattr(model, c)),
+                       abs(getattr(b, c)[1] - getattr(model, c)))
+
+        drift = [(spread('alpha_s') * abs(x[0]) + spread('alpha_f') * abs(x[1])) / m_ell2
+                 + g['d_bound_phi'],
+                 (spread('k_s') * abs(x[2]) + spread('k_f') * abs(x[3])) / model.mass
+                 + g['d_bound_ell']]
+        ranges = [b.model_gain_ratio(model, 0), b.model_gain_ratio(model, 1)]
+        kappa = [max((abs(r - 1.0) * abs(u_eq[j]) + drift[j] + g['eta']) / r
+                     for r in ranges[j]) for j in range(2)]
+        out = ctl.step(ctl.state, 0.0, x, ref)
+        np.testing.assert_allclose(out.diagnostics, [*s, *kappa], rtol=1e-12)
+        layer = (lam[0] * g['phi_b'], lam[1] * g['ell_b'])
+        gain = (model.alpha_m / m_ell2, model.k_m / model.mass)
+        u = [u0[j] - kappa[j] / gain[j] * max(-1.0, min(1.0, s[j] / layer[j]))
+             for j in range(2)]
+        np.testing.assert_allclose((out.u1, out.u2), u, rtol=1e-12)

@@ -160,7 +160,7 @@ def test_check_loop_reports_the_input_and_the_feedforward_against_the_limits():
 @pytest.mark.parametrize('model', [
     NOMINAL_PARAMETERS, MODEL, dataclasses.replace(NOMINAL_PARAMETERS, alpha_m=0.3, k_m=0.3),
     # Off-centre in the bounds, so the spread of each coefficient is set by one end.
-    dataclasses.replace(NOMINAL_PARAMETERS, alpha_s=0.5, alpha_f=0.9, k_s=0.4, k_f=1.0)])
+    dataclasses.replace(NOMINAL_PARAMETERS, alpha_s=1.0, alpha_f=0.9, k_s=0.4, k_f=1.1)])
 def test_smc_switching_gain_is_the_documented_worst_case_over_the_bounds(model):
     """kappa_j = max over g in the input-gain range of (|g - 1| |u_eq| + D_j + eta) / g."""
     from debc_ros.core.controllers.computed_torque import nominal_inverse

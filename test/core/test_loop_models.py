@@ -200,3 +200,12 @@ def test_smc_switching_gain_is_the_documented_worst_case_over_the_bounds(model):
         u = [u0[j] - kappa[j] / gain[j] * max(-1.0, min(1.0, s[j] / layer[j]))
              for j in range(2)]
         np.testing.assert_allclose((out.u1, out.u2), u, rtol=1e-12)
+
+
+def test_gain_ratios_and_ranges_read_each_joints_own_bounds():
+    from debc_ros.core.controllers import ModelBounds
+    b = ModelBounds(alpha_m=(0.2, 0.5), k_m=(0.6, 1.1), ell=(0.8, 1.25))
+    assert b.model_gain_ratio(MODEL, 0) == (0.2 / 0.3, 0.5 / 0.3)
+    assert b.model_gain_ratio(MODEL, 1) == (0.6 / 0.9, 1.1 / 0.9)
+    assert b.unit_gain_range(2.0, 0) == (0.2 / (2.0 * 1.25 ** 2), 0.5 / (2.0 * 0.8 ** 2))
+    assert b.unit_gain_range(2.0, 1) == (0.6 / 2.0, 1.1 / 2.0)

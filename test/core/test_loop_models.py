@@ -160,7 +160,7 @@ def test_check_loop_reports_the_input_and_the_feedforward_against_the_limits():
 @pytest.mark.parametrize('model', [
     NOMINAL_PARAMETERS, MODEL, dataclasses.replace(NOMINAL_PARAMETERS, alpha_m=0.3, k_m=0.3),
     # Off-centre in the bounds, so the spread of each coefficient is set by one end.
-    dataclasses.replace(NOMINAL_PARAMETERS, alpha_s=1.0, alpha_f=0.9, k_s=0.4, k_f=1.1)])
+    dataclasses.replace(NOMINAL_PARAMETERS, alpha_s=1.0, alpha_f=0.9, k_s=0.4, k_f=1.0)])
 def test_smc_switching_gain_is_the_documented_worst_case_over_the_bounds(model):
     """kappa_j = max over g in the input-gain range of (|g - 1| |u_eq| + D_j + eta) / g."""
     from debc_ros.core.controllers.computed_torque import nominal_inverse
@@ -209,3 +209,24 @@ def test_gain_ratios_and_ranges_read_each_joints_own_bounds():
     assert b.model_gain_ratio(MODEL, 1) == (0.6 / 0.9, 1.1 / 0.9)
     assert b.unit_gain_range(2.0, 0) == (0.2 / (2.0 * 1.25 ** 2), 0.5 / (2.0 * 0.8 ** 2))
     assert b.unit_gain_range(2.0, 1) == (0.6 / 2.0, 1.1 / 2.0)
+
+
+def test_feedforward_defaults_to_one_second_and_starts_from_zero():
+    from debc_ros.core.reference import JointSinusoid
+    ctl = make_controller('debc', 1e-3)
+    # Periods of 4 s: the first second's peak is not the first two seconds'.
+    slow = SinusoidReference(JointSinusoid(1.0, 0.25, 0.5), JointSinusoid(0.2, 0.25, 1.0))
+    assert feedforward_peak(ctl, slow, 1e-3) == feedforward_peak(ctl, slow, 1e-3, horizon=1.0)
+    assert feedforward_peak(ctl, slow, 1e-3) != feedforward_peak(ctl, slow, 1e-3, horizon=2.0)
+    limits = PlantLimits(None, (400.0, 500.0))
+    law = make_controller('debc', 1e-3, limits=limits)
+    check = check_loop(law, REST_AT_START, slow(0.0), 1e-3, 1, reference=slow)
+    assert check.feedforward_peak == feedforward_peak(law, slow, 1e-3, horizon=1.0)
+    # The report keeps the stability verdict before the limits.
+    head, _, tail = check.message.partition('; effort limits ')
+    assert head.startswith('debc at 1000 Hz with 1 sample(s) of delay: ') and '(spectral' in head
+    assert tail
+    # Hanging at rest needs under 1 A on phi: the peak starts from 0, not from any floor.
+    still = SinusoidReference(JointSinusoid(0.0, 1.0, 0.0), JointSinusoid(0.0, 1.0, 1.0))
+    peak = feedforward_peak(ctl, still, 1e-3)
+    assert 0.0 <= peak[0] < 1.0

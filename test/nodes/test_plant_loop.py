@@ -175,6 +175,10 @@ def test_status_follows_the_contract_labels():
     assert values == {**values, 'state': PlantState.RUNNING, 'commands': 1.0,
                       'rejected_length': 1.0, 'rejected_nonfinite': 1.0, 'steps': 1.0,
                       'time': 1.0 / RATE}
+    assert len(plant.status()) == len(PLANT_STATUS_LABELS) and values['latch_delay'] == 0.0
+    # latch_delay: how long the plant waits for a period's command, in s (the controller's
+    # deadline for withholding).
+    assert loop(False, latch_delay_ns=900_000).status()[-1] == 9e-4
 
 
 def _late_commands_run(n: int, late: set, latch_delay_ns: int, lost: set = frozenset(),

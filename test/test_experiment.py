@@ -25,14 +25,22 @@ import pytest
 pytestmark = pytest.mark.ros
 
 
-def test_single_lockstep_run_gives_bag_report_and_offline_match(tmp_path: Path):
-    out = subprocess.run(
-        [sys.executable, '-m', 'debc_ros.experiment', '--controller', 'smc', '--case',
-         'disturbed', '--duration', '2.0', '--output', str(tmp_path)],
-        capture_output=True, text=True, timeout=240)
+def _experiment(tmp_path: Path, *args: str, timeout: float) -> subprocess.CompletedProcess:
+    """Run the experiment command as a user would, its output under tmp_path."""
+    return subprocess.run([sys.executable, '-m', 'debc_ros.experiment', *args,
+                           '--output', str(tmp_path)], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def _report_of(out) -> Path:
     assert out.returncode == 0, out.stderr[-2000:]
     assert 'Traceback' not in out.stderr
-    report = Path(out.stdout.strip().split('report: ')[-1])
+    return Path(out.stdout.strip().split('report: ')[-1])
+
+
+def test_single_lockstep_run_gives_bag_report_and_offline_match(tmp_path: Path):
+    report = _report_of(_experiment(tmp_path, '--controller', 'smc', '--case', 'disturbed',
+                                    '--duration', '2.0', timeout=240))
     assert report.is_file()
     data = json.loads((report.parent / 'metrics.json').read_text())
     run = data['runs'][0]
@@ -50,21 +58,15 @@ def test_single_lockstep_run_gives_bag_report_and_offline_match(tmp_path: Path):
 
 
 def test_bad_arguments_are_one_line_errors(tmp_path: Path):
-    out = subprocess.run([sys.executable, '-m', 'debc_ros.experiment', '--duration', '-1',
-                          '--output', str(tmp_path)], capture_output=True, text=True,
-                         timeout=60)
+    out = _experiment(tmp_path, '--duration', '-1', timeout=60)
     assert out.returncode == 2
     assert 'Traceback' not in out.stderr and 'duration' in out.stderr
 
 
 def test_switch_scenario_marks_the_instant_and_the_jump(tmp_path: Path):
     """--switch goes through the parameter service like ros2 param set, in one recorded run."""
-    out = subprocess.run(
-        [sys.executable, '-m', 'debc_ros.experiment', '--controller', 'smc', '--duration',
-         '2.0', '--switch', '1.0:debc', '--output', str(tmp_path)],
-        capture_output=True, text=True, timeout=240)
-    assert out.returncode == 0, out.stderr[-2000:]
-    report = Path(out.stdout.strip().split('report: ')[-1])
+    report = _report_of(_experiment(tmp_path, '--controller', 'smc', '--duration', '2.0',
+                                    '--switch', '1.0:debc', timeout=240))
     (run,) = json.loads((report.parent / 'metrics.json').read_text())['runs']
     first, second = run['segments']
     assert first['labels'] == ['s_phi', 's_ell', 'kappa_phi', 'kappa_ell']
@@ -85,22 +87,14 @@ def _assert_equals_offline(run: dict, samples: int) -> None:
         assert ros[key] == pytest.approx(value, rel=2e-13, abs=1e-300), (run, key)
 
 
-def _report_of(out) -> Path:
-    assert out.returncode == 0, out.stderr[-2000:]
-    assert 'Traceback' not in out.stderr
-    return Path(out.stdout.strip().split('report: ')[-1])
-
-
 def test_saturation_scenario_runs_every_law_with_and_without_anti_windup(tmp_path: Path):
     """--saturation: lockstep runs at the stated limits equal simulate(limits=...) in each mode."""
     from debc_ros.core.model import PlantLimits
     from debc_ros.core.saturation import summarize
     from debc_ros.core.simulator import simulate
     duration = 1.2
-    out = subprocess.run(
-        [sys.executable, '-m', 'debc_ros.experiment', '--saturation', '400:500', '--duration',
-         str(duration), '--output', str(tmp_path)], capture_output=True, text=True, timeout=600)
-    report = _report_of(out)
+    report = _report_of(_experiment(tmp_path, '--saturation', '400:500', '--duration',
+                                    str(duration), timeout=600))
     runs = json.loads((report.parent / 'metrics.json').read_text())['runs']
     assert [(r['controller'], r['variant']) for r in runs] == [
         ('debc', '400 / 500 A, anti-windup on'), ('debc', '400 / 500 A, anti-windup off'),
@@ -130,9 +124,7 @@ def test_saturation_scenario_runs_every_law_with_and_without_anti_windup(tmp_pat
 
 
 def test_saturation_limits_must_be_positive(tmp_path: Path):
-    out = subprocess.run([sys.executable, '-m', 'debc_ros.experiment', '--saturation', '0:500',
-                          '--output', str(tmp_path)], capture_output=True, text=True,
-                         timeout=60)
+    out = _experiment(tmp_path, '--saturation', '0:500', timeout=60)
     assert out.returncode == 2 and 'Traceback' not in out.stderr
     assert "--saturation '0:500': want U1:U2 with both limits > 0 (A)" in out.stderr
 
@@ -141,11 +133,8 @@ def test_outage_scenario_brakes_recovers_and_reports_reacquisition(tmp_path: Pat
     """--realtime --outage: the bag holds the brake while the controller is gone, then tracking."""
     from debc_ros import contract
     from debc_ros.bag import read_run
-    out = subprocess.run(
-        [sys.executable, '-m', 'debc_ros.experiment', '--realtime', '--duration', '14',
-         '--outage', '2:3', '--output', str(tmp_path)],
-        capture_output=True, text=True, timeout=300)
-    report = _report_of(out)
+    report = _report_of(_experiment(tmp_path, '--realtime', '--duration', '14', '--outage',
+                                    '2:3', timeout=300))
     (run,) = json.loads((report.parent / 'metrics.json').read_text())['runs']
     note = run['note']
     assert 'controller killed at t = ' in note and 'braked, restarted at t = ' in note, note
@@ -166,11 +155,8 @@ def test_outage_scenario_brakes_recovers_and_reports_reacquisition(tmp_path: Pat
 
 def test_compare_runs_the_fair_presets_beside_the_defaults_with_overlays(tmp_path: Path):
     """--compare: default and fair presets, each equal to the offline simulator, overlaid."""
-    out = subprocess.run(
-        [sys.executable, '-m', 'debc_ros.experiment', '--compare', '--controllers', 'debc',
-         '--duration', '0.5', '--output', str(tmp_path)],
-        capture_output=True, text=True, timeout=600)
-    report = _report_of(out)
+    report = _report_of(_experiment(tmp_path, '--compare', '--controllers', 'debc',
+                                    '--duration', '0.5', timeout=600))
     data = json.loads((report.parent / 'metrics.json').read_text())
     runs = data['runs']
     assert [(r['controller'], r['preset'], r['case']) for r in runs] == [

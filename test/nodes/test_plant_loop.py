@@ -265,16 +265,21 @@ def test_a_command_that_misses_the_deadline_holds_the_previous_one_counted(kind)
     assert not np.array_equal(xs[42], sim.x[42])
 
 
+def _tick_until(plant: PlantLoop, grid: int, done, ticks: int) -> tuple[int, int]:
+    """Tick 50 us after each grid instant after grid (monotonic k ms) until done(); (k, grid)."""
+    for k in range(1, ticks):
+        grid += PERIOD_NS
+        plant.tick(grid + 50_000, now=k * 1e-3)
+        if done():
+            break
+    return k, grid
+
+
 def test_the_watchdog_trips_at_the_tick_when_commands_stop():
     plant = loop(False, latch_delay_ns=500_000)
     (first,) = plant.tick(START_NS + PERIOD_NS + 50_000, now=0.0).states
     plant.on_command((1.0, 2.0), now=0.0)
-    grid = first.stamp_ns
-    for k in range(1, 200):
-        grid += PERIOD_NS
-        plant.tick(grid + 50_000, now=k * 1e-3)
-        if plant.state != PlantState.RUNNING:
-            break
+    k, _ = _tick_until(plant, first.stamp_ns, lambda: plant.state != PlantState.RUNNING, 200)
     assert plant.state == PlantState.COMMAND_TIMEOUT and not plant.pending
     assert plant.latched == SAFE_INPUT and k == 101
 
@@ -527,12 +532,7 @@ def test_after_a_fault_and_a_reset_the_states_are_back_on_the_grid():
     plant = loop(False)
     (first,) = plant.tick(START_NS + PERIOD_NS + 50_000, now=0.0).states
     plant.on_command((1e300, 1e300), now=0.0)
-    grid = first.stamp_ns
-    for k in range(1, 50):
-        grid += PERIOD_NS
-        plant.tick(grid + 50_000, now=k * 1e-3)
-        if plant.state == PlantState.STOPPED:
-            break
+    _, grid = _tick_until(plant, first.stamp_ns, lambda: plant.state == PlantState.STOPPED, 50)
     assert plant.state == PlantState.STOPPED
     stopped = dict(plant.counts)
     grid += 3000 * PERIOD_NS    # three seconds stopped

@@ -234,3 +234,34 @@ def test_adaptive_observer_starts_at_rest_at_one_metre_without_a_reset():
         assert fresh.update(0.2, x, ref) == reset.update(0.2, x, ref)
     assert fresh.diagnostics == reset.diagnostics
     assert make_controller('adaptive', 1e-3).diagnostics == (0.65, 0.65, 1.0, 0.65, 0.65, 1.0)
+
+
+@pytest.mark.parametrize('mass', [0.5, 2.0])
+def test_adaptive_update_law_is_eq_32_with_the_mass_in_the_regressor(mass):
+    # One step from an observer error, on a model whose mass is not 1 kg so that M and 1/M
+    # differ: theta_hat moves by -dt Gamma f B^T P e with f = [-phi, -phi_dot, u1] / (M ell^2)
+    # and [-ell, -ell_dot, u2] / M (the module docstring), P from the Lyapunov equation.
+    from dataclasses import replace
+    from scipy.linalg import solve_continuous_lyapunov
+    model, dt = replace(NOMINAL_PARAMETERS, mass=mass), 1e-3
+    ctl = make_controller('adaptive', dt, model=model)
+    x_hat = (0.0, 0.0, 1.0, 0.0)        # the observer starts at rest at one metre
+    x = (0.3, 0.4, 1.2, -0.25)
+    _, ref = on_reference(0.2)
+    u = ctl.update(0.2, x, ref)
+    lo = ctl.gains['observer_gain']
+    a_k = np.array([[-lo, 1.0], [0.0, -lo]])
+    p = solve_continuous_lyapunov(a_k.T, -np.eye(2))
+    phi, phi_dot, ell, ell_dot = x
+    regressors = (np.array([-phi, -phi_dot, u[0]]) / (mass * ell ** 2),
+                  np.array([-ell, -ell_dot, u[1]]) / mass)
+    start = np.array([getattr(model, n) for n in ('alpha_s', 'alpha_f', 'alpha_m',
+                                                  'k_s', 'k_f', 'k_m')])
+    gamma = np.array([ctl.gains['gamma_stiffness'], ctl.gains['gamma_friction'],
+                      ctl.gains['gamma_input']])
+    expected = []
+    for j in range(2):
+        e = np.array(x_hat[2 * j:2 * j + 2]) - np.array(x[2 * j:2 * j + 2])
+        expected.extend(start[3 * j:3 * j + 3] - dt * gamma * regressors[j] * (p[1] @ e))
+    assert np.all(np.array(expected) != start)
+    np.testing.assert_allclose(ctl.diagnostics, expected, rtol=1e-12, atol=0.0)

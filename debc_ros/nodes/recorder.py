@@ -41,7 +41,7 @@ from debc_ros.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, Writer
 from debc_ros.contract import CLOCK, RECORDER_STATUS, RUN_TOPICS, TYPES as CONTRACT_TYPES
 from debc_ros.core.params import ParamSpec
 from debc_ros.nodes.runtime import run, SetupNode, SPIN_TIMEOUT
-from debc_ros.nodes.schema import AFFINITY, EXECUTOR, NodeParameters
+from debc_ros.nodes.schema import BESIDE_LOOP, EXECUTOR, NodeParameters
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import QoSSubscriptionMatchedInfo, SubscriptionEventCallbacks
@@ -145,7 +145,7 @@ class Recorder(SetupNode):
 
     def _setup(self) -> None:
         self.params = NodeParameters(self)
-        p = self.params.declare((EXECUTOR, AFFINITY, *RECORDER_PARAMETERS))
+        p = self.params.declare((EXECUTOR, BESIDE_LOOP, *RECORDER_PARAMETERS))
         self.params.install()
         output = p['output'] or f'runs/run_{datetime.now().strftime("%Y%m%d_%H%M%S")}'
         self._topics_wanted = list(p['topics'])

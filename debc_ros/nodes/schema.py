@@ -42,9 +42,9 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-__all__ = ['AFFINITY', 'COMMON_PARAMETERS', 'Declared', 'EXECUTOR', 'LOOP_AFFINITY',
-           'LOOP_PARAMETERS', 'NodeParameters', 'ParameterError', 'descriptor',
-           'describe', 'parameter_file', 'usage']
+__all__ = ['AFFINITY', 'BESIDE_LOOP', 'BESIDE_LOOP_AFFINITY', 'BESIDE_LOOP_PARAMETERS',
+           'Declared', 'EXECUTOR', 'LOOP_AFFINITY', 'LOOP_PARAMETERS', 'NodeParameters',
+           'ParameterError', 'descriptor', 'describe', 'parameter_file', 'usage']
 
 _INT64_MAX = 2 ** 63 - 1
 
@@ -68,11 +68,15 @@ AFFINITY = ParamSpec('cpu_affinity', [],
 # never wait for each other and the recorder and other subscribers run beside them
 # (docs/nodes.md has the measurements).
 LOOP_AFFINITY = [-1.0]
+# The generator and the recorder take the CPU before it: unpinned, a reader woken by the plant
+# tends to be pulled onto the plant's CPU and delays the loop there.
+BESIDE_LOOP_AFFINITY = [-2.0]
 
-# Every node has these.
-COMMON_PARAMETERS = (MODE, EXECUTOR, PRIORITY, AFFINITY)
-# The plant and the controller: the same, sharing the last CPU unless told otherwise.
+# The plant and the controller, sharing the last CPU unless told otherwise.
 LOOP_PARAMETERS = (MODE, EXECUTOR, PRIORITY, replace(AFFINITY, default=LOOP_AFFINITY))
+# The recorder's, and with the mode and priority the generator's: beside the loop's CPU.
+BESIDE_LOOP = replace(AFFINITY, default=BESIDE_LOOP_AFFINITY)
+BESIDE_LOOP_PARAMETERS = (MODE, EXECUTOR, PRIORITY, BESIDE_LOOP)
 
 
 @dataclass(frozen=True)

@@ -45,7 +45,7 @@ from debc_ros.core.reference import JointSinusoid, SinusoidReference
 from debc_ros.nodes.conversions import (DEPTH, reference_window_msg, sample_time,
                                         stamped_from_msg, time_to_ns)
 from debc_ros.nodes.runtime import run, SetupNode, wall_clock
-from debc_ros.nodes.schema import COMMON_PARAMETERS, describe, NodeParameters, usage
+from debc_ros.nodes.schema import BESIDE_LOOP_PARAMETERS, describe, NodeParameters, usage
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
@@ -80,7 +80,7 @@ JOINT_PARAMETERS = {'phi': _joint_specs(_PAPER.phi, 'rad'), 'ell': _joint_specs(
 
 def declared_parameters() -> dict[str, ParamSpec]:
     """Every parameter /trajectory_generator declares, by full name."""
-    table = {s.name: s for s in COMMON_PARAMETERS + GENERATOR_PARAMETERS}
+    table = {s.name: s for s in BESIDE_LOOP_PARAMETERS + GENERATOR_PARAMETERS}
     for joint, specs in JOINT_PARAMETERS.items():
         table.update({f'{joint}.{s.name}': s for s in specs})
     return table
@@ -90,7 +90,7 @@ HELP = usage(
     'trajectory_generator',
     'Publishes windows of reference samples [t, q_d, q_d_dot, q_d_ddot] on /reference; '
     'q_d = offset + amplitude sin(2 pi frequency t + phase) per joint.',
-    [('parameters', describe(COMMON_PARAMETERS + GENERATOR_PARAMETERS)),
+    [('parameters', describe(BESIDE_LOOP_PARAMETERS + GENERATOR_PARAMETERS)),
      ('trajectory (changeable at runtime)',
       describe(JOINT_PARAMETERS['phi'], 'phi.') + describe(JOINT_PARAMETERS['ell'], 'ell.'))])
 
@@ -110,7 +110,7 @@ class TrajectoryGenerator(SetupNode):
 
     def _setup(self) -> None:
         self.params = NodeParameters(self)
-        p = self.params.declare(COMMON_PARAMETERS + GENERATOR_PARAMETERS)
+        p = self.params.declare(BESIDE_LOOP_PARAMETERS + GENERATOR_PARAMETERS)
         for joint, specs in JOINT_PARAMETERS.items():
             self.params.declare(specs, f'{joint}.')
         try:

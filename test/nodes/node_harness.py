@@ -72,6 +72,15 @@ def ros_value(value: Any) -> str:
     return str(value)
 
 
+def _cpu_list(text: str) -> list[int]:
+    """Expand a kernel CPU list such as '0-2,5'."""
+    cpus = []
+    for part in text.split(','):
+        low, _, high = part.partition('-')
+        cpus.extend(range(int(low), int(high or low) + 1))
+    return cpus
+
+
 class NodeProcess:
     """One node executable in its own process group, with its output in a log file."""
 
@@ -109,6 +118,15 @@ class NodeProcess:
     def log(self) -> str:
         self._log.flush()
         return self.log_path.read_text(errors='replace')
+
+    def thread_cpus(self) -> set[frozenset[int]]:
+        """Give the CPU sets the threads of the process may run on, from /proc (as taskset)."""
+        found = set()
+        for task in Path(f'/proc/{self.popen.pid}/task').iterdir():
+            for line in (task / 'status').read_text().splitlines():
+                if line.startswith('Cpus_allowed_list:'):
+                    found.add(frozenset(_cpu_list(line.split(':', 1)[1].strip())))
+        return found
 
     def close(self) -> None:
         if self.popen.poll() is None:

@@ -15,6 +15,7 @@
 """What docs/nodes.md says of the controller, checked on real processes."""
 
 import math
+import os
 import signal
 import time
 
@@ -67,14 +68,20 @@ def test_a_gain_change_takes_effect_at_the_next_sample(nodes, probe):
     assert not any(agree_old[k_c:])
 
 
-def test_loop_statistics_of_a_realtime_run(nodes, probe):
+def test_loop_statistics_of_a_realtime_run(nodes, probe, tmp_path):
     telemetry = probe.subscribe(contract.TELEMETRY, Float64MultiArray)
     status = probe.subscribe(contract.PLANT_STATUS, Float64MultiArray)
-    nodes('plant_simulator')
-    nodes('trajectory_generator')
-    nodes('controller')
+    loop = [nodes('plant_simulator'), nodes('controller')]
+    beside = [nodes('trajectory_generator'), nodes('recorder', '-o', str(tmp_path / 'bag'))]
     probe.wait_matched(telemetry)
     wait_until(lambda: len(telemetry) >= 150, 60.0, '3 s of telemetry')
+    # Placement at the defaults (docs/nodes.md): every thread of the plant and the controller
+    # on the last usable CPU, of the generator and the recorder on the one before it.
+    usable = sorted(os.sched_getaffinity(0))
+    for process in loop:
+        assert process.thread_cpus() == {frozenset(usable[-1:])}, process.module
+    for process in beside:
+        assert process.thread_cpus() == {frozenset(usable[-2:-1] or usable)}, process.module
     rows = []
     for msg in telemetry.messages(50):
         columns, block = window_from_msg(msg)

@@ -50,6 +50,8 @@ __all__ = ['SetupNode', 'EXIT_BAD_PARAMETER', 'StopFlag', 'aligned_start_ns', 'm
            'wall_clock', 'wants_help']
 
 EXIT_BAD_PARAMETER = 2
+# aligned_start_ns spins this last stretch (ns) instead of sleeping.
+_SPIN_NS = 300_000
 # Upper bound (s) of one EventsExecutor wait, so that shutdown is noticed.
 SPIN_TIMEOUT = 0.1
 
@@ -191,20 +193,22 @@ def wall_clock() -> Clock:
 
 def aligned_start_ns(period_ns: int, phase_ns: int = 0) -> int:
     """
-    Sleep until the system clock is at ``phase_ns`` past a multiple of ``period_ns``.
+    Return at ``phase_ns`` past a multiple of ``period_ns`` of the system clock, or soon after.
 
-    rcl timers keep the phase of their creation time, so nodes that create their timers right
-    after this call tick on one shared grid of the system clock (the plant at phase 0, the
-    controller later in the period). Returns the grid instant reached, in ns.
+    rcl timers keep the phase of their creation time, so a node that creates its timer right
+    after this call ticks on the grid of the system clock at that phase. A sleep on a loaded
+    machine can wake hundreds of us late, so the last stretch is spun, and an instant missed by
+    more than a twentieth of the period is given up for the next one. Returns the instant, in ns.
     """
-    now = time.time_ns()
-    target = (now - phase_ns) // period_ns * period_ns + period_ns + phase_ns
     while True:
-        remaining = target - time.time_ns()
-        if remaining <= 0:
+        now = time.time_ns()
+        target = (now - phase_ns) // period_ns * period_ns + period_ns + phase_ns
+        if target - now > _SPIN_NS:
+            time.sleep((target - now - _SPIN_NS) / 1e9)
+        while (now := time.time_ns()) < target:
+            pass
+        if now - target <= period_ns // 20:
             return target
-        if remaining > 200_000:
-            time.sleep((remaining - 100_000) / 1e9)
 
 
 def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:

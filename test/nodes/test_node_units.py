@@ -28,7 +28,8 @@ from debc_ros.core.reference import SinusoidReference
 from debc_ros.nodes import conversions as conv
 from debc_ros.nodes.controller import ControllerNode
 from debc_ros.nodes.plant_simulator import PlantSimulator
-from debc_ros.nodes.runtime import wants_help
+from debc_ros.nodes import runtime
+from debc_ros.nodes.runtime import aligned_start_ns, wants_help
 from debc_ros.nodes.schema import NodeParameters
 from debc_ros.nodes.trajectory_generator import TrajectoryGenerator
 import pytest
@@ -99,6 +100,38 @@ def test_sample_time_is_the_simulators_grid():
         assert conv.sample_time(k * 1_000_000, 1_000_000, period) == k * period
     assert conv.sample_time(1_500_000 + 1, 1_000_000, period) == 0.001500001
     assert conv.seconds_to_ns(conv.ns_to_seconds(123_456_789_000)) == 123_456_789_000
+
+
+class _FakeClock:
+    """time.time_ns and time.sleep on a clock that only moves when told; sleeps overshoot."""
+
+    def __init__(self, now_ns: int, overshoot_ns: list[int]) -> None:
+        self.now, self.overshoot, self.sleeps = now_ns, list(overshoot_ns), []
+
+    def time_ns(self) -> int:
+        self.now += 1_000       # every reading costs 1 us
+        return self.now
+
+    def sleep(self, seconds: float) -> None:
+        self.sleeps.append(seconds)
+        self.now += round(seconds * 1e9) + (self.overshoot.pop(0) if self.overshoot else 0)
+
+
+@pytest.mark.parametrize('overshoot, instant', [
+    ([], 3_050_000),                    # the first instant, reached by spinning
+    ([400_000], 4_050_000),             # a sleep 400 us late: the next instant, not a late start
+    ([400_000, 900_000], 5_050_000),
+])
+def test_aligned_start_gives_up_an_instant_it_missed(monkeypatch, overshoot, instant):
+    # A timer created late keeps the late phase for the whole run (rcl timers keep the phase
+    # of their creation), so the start waits for the next instant instead.
+    clock = _FakeClock(2_100_000, overshoot)
+    monkeypatch.setattr(runtime.time, 'time_ns', clock.time_ns)
+    monkeypatch.setattr(runtime.time, 'sleep', clock.sleep)
+    assert aligned_start_ns(1_000_000, 50_000) == instant
+    assert 0 <= clock.now - instant <= 50_000
+    assert len(clock.sleeps) == len(overshoot) + 1
+    assert all(s > 0 for s in clock.sleeps)
 
 
 def test_help_flag_before_ros_args_only():

@@ -26,9 +26,9 @@ from debc_ros.core.disturbance import disturbance_case
 from debc_ros.core.params import ParameterError, ParamSpec
 from debc_ros.core.reference import SinusoidReference
 from debc_ros.nodes import conversions as conv
+from debc_ros.nodes import runtime
 from debc_ros.nodes.controller import ControllerNode
 from debc_ros.nodes.plant_simulator import PlantSimulator
-from debc_ros.nodes import runtime
 from debc_ros.nodes.runtime import aligned_start_ns, wants_help
 from debc_ros.nodes.schema import NodeParameters
 from debc_ros.nodes.trajectory_generator import TrajectoryGenerator

@@ -20,6 +20,10 @@ backquotes) are left out of the rate and listed apart. So are mutants of lines t
 setup.cfg's do_not_mutate_patterns: mutmut generates none for such lines, but keeps the ones
 it generated before a pattern was added. Usage, from the package root after `mutmut run`:
 ``python tools/mutation_report.py [-o runs/mutation/report.txt]``.
+
+A full run takes hours on two cores; ``--sample N [--seed S] MODULE...`` prints a seeded random
+sample of N mutants of each module (after a first ``mutmut run`` has generated them), to run
+with ``make mutation MUTANTS="..."`` and read as an estimate of each module's kill rate.
 """
 
 import argparse
@@ -27,6 +31,7 @@ from collections import Counter, defaultdict
 from configparser import ConfigParser
 import os
 from pathlib import Path
+import random
 import re
 import subprocess
 import sys
@@ -115,11 +120,32 @@ def summary(outcomes: dict[str, str]) -> str:
     return '\n'.join(lines)
 
 
+def sample(names: list[str], per_module: int, seed: int) -> list[str]:
+    """Return per_module mutants of each module, drawn at random but the same for one seed."""
+    rng = random.Random(seed)
+    by_module: dict[str, list[str]] = defaultdict(list)
+    for name in sorted(names):
+        by_module[module_of(name)].append(name)
+    return sorted(name for module in sorted(by_module)
+                  for name in rng.sample(by_module[module],
+                                         min(per_module, len(by_module[module]))))
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Write the report file and print its summary table."""
+    """Write the report file and print its summary table, or print a sample of mutants."""
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('-o', '--output', default='runs/mutation/report.txt')
+    parser.add_argument('--sample', type=int, metavar='N',
+                        help='print N mutants of each module instead of reporting')
+    parser.add_argument('--seed', type=int, default=2026)
+    parser.add_argument('modules', nargs='*', help='with --sample: the modules to draw from')
     options = parser.parse_args(argv)
+    if options.sample is not None:
+        equivalent = equivalent_mutants()
+        names = [n for n in statuses() if n not in equivalent and
+                 (not options.modules or module_of(n) in options.modules)]
+        print('\n'.join(sample(names, options.sample, options.seed)))
+        return 0
     outcomes = classify(statuses())
     text = summary(outcomes)
     survivors = sorted(n for n, o in outcomes.items() if o not in (*KILLED, *LEFT_OUT))

@@ -60,8 +60,11 @@ class _Serializer:
         self._clock = types['rosgraph_msgs/msg/Clock']
 
     def _stamp(self, t: float):  # noqa: ANN202 - rosbags' generated type
+        # The fraction is rounded apart from the seconds (t * 1e9 loses ns past 2**53 ns), and
+        # a fraction that rounds up to a whole second carries into sec.
         sec = int(np.floor(t))
-        return self._time(sec=sec, nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
+        carry, nanosec = divmod(int(round((t - sec) * 1e9)), 1_000_000_000)
+        return self._time(sec=sec + carry, nanosec=nanosec)
 
     def joint_state(self, t: float, q: np.ndarray, dq: np.ndarray, u: np.ndarray) -> bytes:
         msg = self._joint_state(

@@ -286,6 +286,15 @@ def test_a_preset_set_is_judged_again_with_the_defaults_of_the_other_laws(tmp_pa
     text = (tmp_path / 'report.md').read_text()
     assert 'With the fair presets (a law without one keeps its default):' in text
     assert '| smc (fair preset) | disturbed | ROS | 0.0010 | 0.0020 |' in text
+    # Markdown renders a table only after a blank line.
+    lines = text.splitlines()
+    starts = [i for i, line in enumerate(lines)
+              if line.startswith('|') and not lines[i - 1].startswith('|')]
+    assert len(starts) >= 3 and all(lines[i - 1] == '' for i in starts)
+    assert set(data['runs'][0]) == {'controller', 'case', 'bag', 'metrics', 'offline',
+                                    'offline_note', 'note', 'settings', 'segments', 'preset',
+                                    'variant', 'scenario'}
+    assert [r['segments'] for r in data['runs']] == [list(r.segments) for r in runs]
     tiny = metrics((2.868e-4, 0.0), (6e-4, 4e-4), (114.3, 162.5), (640.4, 1000.0))
     write_report(tmp_path, [RunSummary('debc', 'disturbed', tmp_path / 'g' / 'bag', tiny)],
                  'Tiny', {})

@@ -87,3 +87,12 @@ def test_defaults_and_the_wire_messages(tmp_path):
             assert msg.position.dtype == msg.velocity.dtype == msg.effort.dtype == np.float64
             if i == 1500:
                 break
+
+
+def test_stamps_carry_a_fraction_that_rounds_to_a_whole_second():
+    from debc_ros.bag.synthetic import _Serializer
+    stamp = _Serializer()._stamp
+    for t, expected in ((1.5, (1, 500_000_000)), (1.9999999999, (2, 0)),
+                        (0.0000000004, (0, 0)), (1797335336.25, (1797335336, 250_000_000))):
+        s = stamp(t)
+        assert (s.sec, s.nanosec) == expected, t

@@ -207,3 +207,26 @@ def test_per_run_gains_are_checked_per_run():
         simulate_batch('smc', size=3, duration=0.01, gains={'lambda1': np.ones(2)})
     with pytest.raises(ValueError, match=r'lambda1=-1\.0 is below its minimum'):
         simulate_batch('smc', size=2, duration=0.01, gains={'lambda1': np.array([1.0, -1.0])})
+
+
+def test_a_list_of_arms_is_one_column_per_coefficient():
+    from dataclasses import replace
+    from debc_ros.core.batch import ArmBatch
+    plants = [replace(TRUE_PARAMETERS, mass=2.0, alpha_s=a, k_m=k)
+              for a, k in ((0.1, 0.8), (0.4, 1.1))]
+    batch = ArmBatch.build(plants, None)
+    assert (batch.mass, batch.gravity) == (2.0, TRUE_PARAMETERS.gravity)
+    assert batch.alpha_s.tolist() == [0.1, 0.4] and batch.k_m.tolist() == [0.8, 1.1]
+    assert [batch.arm(i) for i in range(2)] == plants
+    # A mapping with one per-run column sets the number of runs; numbers are shared by all.
+    batch = ArmBatch.build({'alpha_s': [0.1, 0.2, 0.3]}, None)
+    assert batch.alpha_s.tolist() == [0.1, 0.2, 0.3]
+    assert batch.k_m.tolist() == [TRUE_PARAMETERS.k_m] * 3
+
+
+@pytest.mark.parametrize('name', ['duration', 'delay_steps'])
+def test_a_per_run_setting_of_the_wrong_length_is_named(name):
+    with pytest.raises(ValueError) as error:
+        simulate_batch('debc', size=3, **{name: np.array([1, 2])})
+    assert str(error.value) == (f'{name} must be a number or have one value per run (3), '
+                                'got shape (2,)')

@@ -226,6 +226,10 @@ def test_disturbance_estimate_against_truth_and_segments(full_run, tmp_path):
     assert (first['start'], first['messages']) == (0.0, 2000)
     assert first['stop'] == pytest.approx(1.999, abs=1e-9)
     assert second['messages'] == 1000 and second['stop'] == pytest.approx(2.999, abs=1e-9)
+    # The jump in u at the switch: the new law's first input less the old one's last.
+    k = int(np.searchsorted(result.t, second['start'] - 1e-9))
+    assert second['u_jump'] == [float(v) for v in result.u[k] - result.u[k - 1]]
+    assert 'u_jump' not in first
 
 
 @pytest.mark.parametrize('topic', ['/controller/diagnostics', '/plant_simulator/disturbance'])
@@ -247,3 +251,14 @@ def test_metrics_json_holds_the_analysis(full_run, tmp_path):
         'disturbance_rms_error': result.disturbance, 'segments': result.segments,
         'message_counts': dict(full_run[1]), 'figures': [],
         'warnings': []}
+    text = (tmp_path / 'j' / 'metrics.json').read_text()
+    assert text == json.dumps(data, indent=1) + '\n'
+
+
+def test_an_unwritable_output_is_one_bag_error(full_run, tmp_path):
+    from debc_ros.bag import BagError
+    blocked = tmp_path / 'file'
+    blocked.write_text('')
+    with pytest.raises(BagError) as info:
+        analyze(full_run[0], blocked / 'out', figures=False)
+    assert str(info.value) == f'cannot write analysis to {blocked / "out"}: Not a directory'

@@ -310,3 +310,31 @@ def test_a_switch_segment_is_named_by_its_diagnostic_labels():
         assert _law_of(list(cls.diagnostic_labels)) == name
     assert _law_of(['a', 'b']) == 'a, b'
     assert _law_of([]) == ''
+
+
+def test_preset_verdicts_overlays_and_switches_in_full(tmp_path):
+    from debc_ros.core.controllers import REGISTRY
+    from debc_ros.core.reproduction import judge
+    runs = [RunSummary(name, case, tmp_path / f'{name}_{case}' / 'bag', m, traces=_traces(i))
+            for i, ((name, case), m) in enumerate(ROS.items())]
+    runs[1].segments = [
+        {'start': 0.0, 'labels': list(REGISTRY['debc'].diagnostic_labels)},
+        {'start': 2.0, 'labels': list(REGISTRY['smc'].diagnostic_labels), 'u_jump': [1.5, -2.25]},
+        {'start': 2.5, 'labels': ['a', 'b']}]
+    fair = metrics((0.001, 0.002), (0.002, 0.003), (115.0, 160.0), (650.0, 1030.0))
+    runs.append(RunSummary('smc', 'disturbed', tmp_path / 'f' / 'bag', fair, preset='fair'))
+    lines = write_report(tmp_path, runs, 'Comparison', {}).read_text().split('\n')
+    mixed = {**ROS, ('smc', 'disturbed'): fair}
+    start = lines.index('With the fair presets (a law without one keeps its default):')
+    expected = ['', '| claim | verdict | why |', '|---|---|---|',
+                *[f'| ({v.claim}) | {"holds" if v.holds else "does not hold"} | {v.reason} |'
+                  for v in judge(mixed)], '']
+    assert lines[start + 1:start + 1 + len(expected)] == expected
+    assert {'holds', 'does not hold'} <= {line.split(' | ')[1] for line in expected[3:-1]}
+    overlaid = lines.index('## Every controller overlaid')
+    assert lines[overlaid + 1:overlaid + 3] == ['', '![tracking_error_nominal]'
+                                                    '(tracking_error_nominal.png)']
+    section = lines.index('### debc, disturbed')
+    assert lines[section + 3:section + 7] == [
+        '', '- switch at t = 2.000 s to smc: jump in u = [1.5, -2.25] A',
+        '- switch at t = 2.500 s to a, b', '']

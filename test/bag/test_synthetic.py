@@ -96,3 +96,45 @@ def test_stamps_carry_a_fraction_that_rounds_to_a_whole_second():
                         (0.0000000004, (0, 0)), (1797335336.25, (1797335336, 250_000_000))):
         s = stamp(t)
         assert (s.sec, s.nanosec) == expected, t
+
+
+def test_the_windowed_layout_keeps_every_row_and_the_wire_details(tmp_path):
+    # 7 rows a message: the 3000 samples leave a partial window, flushed at the run's end.
+    from debc_ros import contract
+    counts = write_synthetic_run(tmp_path / 'w', 3.0, topics=contract.RUN_TOPICS, window=7)
+    assert counts[contract.REFERENCE] == counts[contract.TELEMETRY] == 3000 // 7 + 1
+    assert counts[contract.PLANT_STATUS] == 30
+    run = read_run(tmp_path / 'w')
+    t = np.arange(3000) * 1e-3
+    np.testing.assert_array_equal(run.reference.stamp, t)
+    np.testing.assert_array_equal(run.disturbance.stamp, t)
+    status = run.status
+    np.testing.assert_array_equal(status.column('state'), np.ones(30))
+    np.testing.assert_array_equal(status.column('origin'), np.full(30, 100.0))
+    np.testing.assert_allclose(status.column('time'), t[::100], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(status.stamp, 100.0 + t[::100], rtol=0, atol=1e-9)
+    with AnyReader([tmp_path / 'w']) as reader:
+        assert all(c.ext.offered_qos_profiles == [DEFAULT_QOS] for c in reader.connections)
+        last = {}
+        for connection, timestamp, raw in reader.messages():
+            last[connection.topic] = (timestamp, raw, connection.msgtype)
+        timestamp, raw, msgtype = last[contract.REFERENCE]
+        assert timestamp == 103_000_000_000   # the partial window goes out at the end
+        assert len(reader.deserialize(raw, msgtype).data) == (3000 % 7) * 7
+        timestamp, raw, msgtype = last[contract.COMMANDS]
+        command = reader.deserialize(raw, msgtype)
+        assert command.layout.dim == [] and command.layout.data_offset == 0
+        assert len(command.data) == 2
+
+
+def test_a_simulated_run_has_the_per_sample_reference_layout(tmp_path):
+    from debc_ros.bag.synthetic import write_simulated_run
+    from debc_ros.core.simulator import simulate
+    write_simulated_run(tmp_path / 's', simulate('debc', 'disturbed', duration=0.01))
+    with AnyReader([tmp_path / 's']) as reader:
+        ref = [c for c in reader.connections if c.topic == '/reference'][0]
+        _, _, raw = next(iter(reader.messages([ref])))
+        layout = reader.deserialize(raw, ref.msgtype).layout
+    assert [(d.label, d.size, d.stride) for d in layout.dim] == [('derivative', 3, 6),
+                                                                 ('joint', 2, 2)]
+    assert layout.data_offset == 1    # the sample's stamp comes first

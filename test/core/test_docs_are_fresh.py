@@ -230,3 +230,12 @@ def test_fair_comparison_command_prints_the_page_and_writes_the_json(monkeypatch
     assert out.read_text() == json.dumps(fair_report, indent=1) + '\n'
     assert comparison.main([]) == 0
     assert capsys.readouterr().out == comparison.markdown(fair_report)
+
+
+def test_fair_comparison_command_help(capsys):
+    with pytest.raises(SystemExit) as stop:
+        comparison.main(['--help'])
+    assert stop.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith('usage: comparison [-h] [--json JSON]\n')
+    assert "\nJudge section 5's claims with the fair presets.\n" in out

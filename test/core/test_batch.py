@@ -224,9 +224,39 @@ def test_a_list_of_arms_is_one_column_per_coefficient():
     assert batch.k_m.tolist() == [TRUE_PARAMETERS.k_m] * 3
 
 
-@pytest.mark.parametrize('name', ['duration', 'delay_steps'])
+@pytest.mark.parametrize('name', ['duration', 'rate', 'delay_steps'])
 def test_a_per_run_setting_of_the_wrong_length_is_named(name):
     with pytest.raises(ValueError) as error:
         simulate_batch('debc', size=3, **{name: np.array([1, 2])})
     assert str(error.value) == (f'{name} must be a number or have one value per run (3), '
                                 'got shape (2,)')
+
+
+@pytest.mark.parametrize('name, values', [
+    ('duration', [0.01, 0.02]), ('rate', [1000.0, 500.0]), ('delay_steps', [0, 1]),
+    ('substeps', [1, 2]), ('disturbance_scale', [1.0, 0.5])])
+def test_any_per_run_setting_sets_the_number_of_runs(name, values):
+    result = simulate_batch('debc', {'alpha_s': 0.3}, **{name: np.array(values)})
+    assert len(result.plants) == 2 and result.plants.alpha_s.tolist() == [0.3, 0.3]
+    assert result.settings[name].tolist() == values
+    assert result.settings['delay_steps'].dtype.kind == 'i'
+
+
+def test_batch_defaults_are_simulates():
+    # No delay, the disturbed case, 1 kHz: the same run as simulate's defaults.
+    a = simulate_batch('debc', [TRUE_PARAMETERS], duration=1.2)
+    b = simulate('debc', 'disturbed', duration=1.2)
+    assert a.metrics['rms_error_steady_phi'][0] == b.metrics.rms_error_steady[0]
+    assert a.settings['delay_steps'].tolist() == [0] and a.settings['rate'].tolist() == [1000.0]
+
+
+def test_case_count_and_zero_coefficients():
+    from debc_ros.core.batch import ArmBatch
+    with pytest.raises(ValueError) as error:
+        simulate_batch('debc', size=3, case=['nominal', 'disturbed'])
+    assert str(error.value) == 'got 2 cases for 3 runs'
+    # Stiffness and friction may be zero; the input gains may not.
+    assert ArmBatch.build({'alpha_s': 0.0, 'k_f': 0.0}, None).alpha_s.tolist() == [0.0]
+    with pytest.raises(ValueError) as error:
+        ArmBatch.build({'k_m': 0.0}, None)
+    assert str(error.value) == 'arm parameter k_m must be finite and > 0, got np.float64(0.0)'

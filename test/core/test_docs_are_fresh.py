@@ -191,11 +191,13 @@ def fair_report():
     return json.loads(json.dumps(comparison.run()))
 
 
-def test_fair_comparison_page_is_fresh(fair_report):
+def test_fair_comparison_page_is_fresh():
+    # The page is the stored JSON's markdown; the next test holds that JSON to a fresh run.
+    stored = json.loads((ROOT / 'docs' / 'fair-comparison.json').read_text(encoding='utf-8'))
     text = (ROOT / 'docs' / 'fair-comparison.md').read_text(encoding='utf-8')
     head, marker, table = text.partition('## Table\n\n')
     assert marker, 'docs/fair-comparison.md has no "## Table" section'
-    _assert_same_text(table, comparison.markdown(fair_report), 'docs/fair-comparison.md')
+    _assert_same_text(table, comparison.markdown(stored), 'docs/fair-comparison.md')
 
 
 def test_fair_comparison_json_is_fresh(fair_report):

@@ -321,6 +321,13 @@ def test_test_set_summary_counts_failures_in_the_cost_not_in_the_metrics():
     assert s['success_rate'] == sum(e <= tracks for e in (0.01, 0.02, 0.5)) / 4
     strict = tuning.summarize_test_set(metrics, failed, {'rms_error_steady_phi': 0.015})
     assert strict['success_rate'] == 0.25 and strict['success'] == {'rms_error_steady_phi': 0.015}
+    # A run exactly at a bound meets it.
+    at_bound = tuning.summarize_test_set(metrics, failed, {'rms_error_steady_phi': 0.02})
+    assert at_bound['success_rate'] == 0.5
+    inputs = [1.0, 2.0, 3.0]
+    assert s['metrics']['rms_input_steady_phi'] == {
+        'median': 2.0, 'p2.5': float(np.percentile(inputs, 2.5)),
+        'p95': float(np.percentile(inputs, 95.0)), 'p97.5': float(np.percentile(inputs, 97.5))}
     empty = tuning.summarize_test_set({n: np.array([np.nan]) for n in names}, np.array([True]))
     none = {'median': None, 'p2.5': None, 'p95': None, 'p97.5': None}
     assert empty['metrics']['rms_input_steady_ell'] == none

@@ -97,13 +97,16 @@ def test_controller_outage_brakes_keeps_publishing_and_recovers(nodes, probe):
 
     controller.send(signal.SIGKILL)
     controller.wait()
-    killed = time.monotonic()
+    killed, killed_ns = time.monotonic(), time.time_ns()
     wait_until(lambda: status_of(status).get('state') == harness.COMMAND_TIMEOUT, 5.0,
                'the command timeout')
     assert status_of(status)['braking'] == 1.0
     wait_until(lambda: time.monotonic() > killed + 4.0, 10.0, '4 s of outage', poll=0.05)
-    outage = [m for r, m in zip(states.received, states.messages()) if r > killed + 0.5]
-    span = states.received[-1] - (killed + 0.5)
+    # States by their stamps (the plant's grid of the system clock), so that a subscriber that
+    # lags behind does not take states from before the trip for outage states.
+    since = killed_ns + 500_000_000
+    outage = [m for m in states.messages() if harness.stamp_ns(m) > since]
+    span = (harness.stamp_ns(outage[-1]) - since) / 1e9
     # Measured outside the plant: it keeps publishing, finite and inside its own end stops.
     assert len(outage) / span >= 900.0, f'{len(outage) / span:.0f} states/s during the outage'
     lo, hi = DEFAULT_ELL_LIMITS

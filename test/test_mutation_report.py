@@ -40,3 +40,13 @@ def test_sample_draws_n_of_each_module_the_same_for_one_seed():
     assert set(drawn) <= set(NAMES) and len(set(drawn)) == len(drawn)
     assert drawn == report.sample(list(reversed(NAMES)), 10, seed=7)
     assert drawn != report.sample(NAMES, 10, seed=8)
+
+
+def test_sample_without_generated_mutants_says_so(monkeypatch, capsys):
+    monkeypatch.setattr(report, 'statuses', dict)
+    assert report.main(['--sample', '5', 'debc_ros.core.ops']) == 2
+    assert 'generates them first' in capsys.readouterr().err
+    monkeypatch.setattr(report, 'statuses', lambda: dict.fromkeys(NAMES, 'killed'))
+    assert report.main(['--sample', '2', 'debc_ros.core.model']) == 0
+    drawn = capsys.readouterr().out.split()
+    assert len(drawn) == 2 and {report.module_of(n) for n in drawn} == {'debc_ros.core.model'}

@@ -144,6 +144,10 @@ def main(argv: list[str] | None = None) -> int:
         equivalent = equivalent_mutants()
         names = [n for n in statuses() if n not in equivalent and
                  (not options.modules or module_of(n) in options.modules)]
+        if not names:
+            print('no mutants to draw from: `make mutation MUTANTS=...` generates them first '
+                  '(docs/testing.md)', file=sys.stderr)
+            return 2
         print('\n'.join(sample(names, options.sample, options.seed)))
         return 0
     outcomes = classify(statuses())

@@ -297,6 +297,7 @@ class PlantLoop:
 
         Integrates every period that ended since the last tick (at most MAX_CATCHUP), then
         latches, or waits until latch_delay_ns past the grid instant for a missing command.
+        The periods a late tick missed are not counted towards the command timeout.
         ``ready`` False (subscribers missing) keeps a waiting plant silent.
         """
         out = Update()
@@ -309,11 +310,14 @@ class PlantLoop:
             # reset starts again on the grid, without catch-up states.
             self._grid_ns = self.stamp_ns = grid
             return out
+        if due > 1:
+            self.counts['late_ticks'] += 1
+            # The plant itself stalled: it published no state for due - 1 periods, so no command
+            # could answer one. That time does not count against the controller.
+            self.last_command += (due - 1) * self.dt
         if self.pending:
             self._latch(now, out)   # no command came for the period that just ended
         self._grid_ns = grid
-        if due > 1:
-            self.counts['late_ticks'] += 1
         if self.state == PlantState.WAITING and (self.hold_until_command or not ready):
             # Plant time is frozen: x_0 once, stamped with this grid instant, if anyone listens.
             self.stamp_ns = grid

@@ -126,6 +126,21 @@ def test_a_stall_longer_than_the_catch_up_limit_drops_and_counts_periods():
     assert plant.counts['steps'] == MAX_CATCHUP
 
 
+def test_a_stall_of_the_plant_itself_does_not_trip_the_watchdog():
+    # A publication that blocked the plant for 334 ms (a Fast DDS port health check): the
+    # controller had no state to answer, so only the time since the stall counts.
+    plant = loop(False, command_timeout=0.1)
+    stamp = _running(plant)
+    out = plant.tick(stamp + 334 * PERIOD_NS + 50_000, now=0.334)
+    assert plant.state == PlantState.RUNNING and not out.events
+    assert plant.counts['missed_steps'] == 234 and plant.counts['watchdog_trips'] == 0
+    # Still no command: 0.1 s counts from 0.333 s (the 333 periods missed are not counted),
+    # so it trips at the tick at 0.433 s (one tick either side of the float boundary).
+    k, _ = _tick_until(plant, stamp + 334 * PERIOD_NS, lambda: plant.state != PlantState.RUNNING,
+                       200, start_s=0.334)
+    assert plant.state == PlantState.COMMAND_TIMEOUT and k in (99, 100)
+
+
 def test_watchdog_applies_the_safe_input_and_the_next_command_resumes():
     plant = loop(False, command_timeout=0.1)
     stamp = _running(plant)
@@ -265,11 +280,12 @@ def test_a_command_that_misses_the_deadline_holds_the_previous_one_counted(kind)
     assert not np.array_equal(xs[42], sim.x[42])
 
 
-def _tick_until(plant: PlantLoop, grid: int, done, ticks: int) -> tuple[int, int]:
-    """Tick 50 us after each grid instant after grid (monotonic k ms) until done(); (k, grid)."""
+def _tick_until(plant: PlantLoop, grid: int, done, ticks: int,
+                start_s: float = 0.0) -> tuple[int, int]:
+    """Tick 50 us after each grid instant after grid (monotonic start_s + k ms) until done()."""
     for k in range(1, ticks):
         grid += PERIOD_NS
-        plant.tick(grid + 50_000, now=k * 1e-3)
+        plant.tick(grid + 50_000, now=start_s + k * 1e-3)
         if done():
             break
     return k, grid

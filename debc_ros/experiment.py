@@ -164,8 +164,11 @@ class Monitor:
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64MultiArray
 
+        from debc_ros.nodes.runtime import default_dds_profile
+
         self._rclpy = rclpy
         self.context = rclpy.Context()
+        default_dds_profile()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node('_experiment_monitor', context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)

@@ -213,3 +213,11 @@ def test_console_scripts_run_like_ros2_run(declared, installed):
     assert not problems, (
         'console scripts in setup.py that `ros2 run debc_ros <name>` could not use:\n'
         + '\n\n'.join(problems))
+
+
+def test_package_data_installed(workspace, installed):
+    # Read at run time beside their modules: the fair presets and the nodes' Fast DDS profile.
+    source = workspace / 'src' / PACKAGE / PACKAGE
+    package = Path(installed['module']).parent
+    for relative in ('core/controllers/fair.json', 'nodes/fastdds.xml'):
+        assert (package / relative).read_bytes() == (source / relative).read_bytes(), relative

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import gc
 import os
+from pathlib import Path
 import signal
 import sys
 import time
@@ -45,15 +46,20 @@ from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-__all__ = ['SetupNode', 'EXIT_BAD_PARAMETER', 'StopFlag', 'aligned_start_ns', 'make_executor',
-           'run', 'set_cpu_affinity', 'set_realtime_priority', 'spin', 'split_ros_args',
-           'wall_clock', 'wants_help']
+__all__ = ['SetupNode', 'EXIT_BAD_PARAMETER', 'FASTDDS_PROFILE', 'StopFlag', 'aligned_start_ns',
+           'default_dds_profile', 'make_executor', 'run', 'set_cpu_affinity',
+           'set_realtime_priority', 'spin', 'split_ros_args', 'wall_clock', 'wants_help']
 
 EXIT_BAD_PARAMETER = 2
 # aligned_start_ns spins this last stretch (ns) instead of sleeping.
 _SPIN_NS = 300_000
 # Upper bound (s) of one EventsExecutor wait, so that shutdown is noticed.
 SPIN_TIMEOUT = 0.1
+# Fast DDS's defaults with a short shared-memory health check (the file says why).
+FASTDDS_PROFILE = Path(__file__).with_name('fastdds.xml')
+# Where Fast DDS 2.14 (Jazzy) looks for a profile; a user's choice is never overridden.
+_PROFILE_VARIABLES = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
+_PROFILE_IN_CWD = 'DEFAULT_FASTRTPS_PROFILES.xml'
 
 
 class SetupNode(Node):
@@ -211,6 +217,23 @@ def aligned_start_ns(period_ns: int, phase_ns: int = 0) -> int:
             return target
 
 
+def default_dds_profile(environ: dict | None = None) -> str | None:
+    """
+    Point Fast DDS at FASTDDS_PROFILE unless a profile is already given; return the path set.
+
+    Called before rclpy.init, when Fast DDS reads its profiles. Nothing changes under another
+    RMW, with either profile variable set (to anything), or with a DEFAULT_FASTRTPS_PROFILES.xml
+    in the working directory, which Fast DDS would load by itself.
+    """
+    environ = os.environ if environ is None else environ
+    if not environ.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp').startswith('rmw_fastrtps'):
+        return None
+    if any(name in environ for name in _PROFILE_VARIABLES) or Path(_PROFILE_IN_CWD).exists():
+        return None
+    environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(FASTDDS_PROFILE)
+    return environ['FASTRTPS_DEFAULT_PROFILES_FILE']
+
+
 def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
     """
     Split ``argv`` into this program's arguments and the ``--ros-args`` part (with argv[0]).
@@ -264,6 +287,7 @@ def run(node_class: Callable[..., SetupNode], help_text: str,
             return 0
         ros_args = None if args is None else list(args)
     expected = getattr(node_class, 'EXPECTED_ERRORS', ())
+    default_dds_profile()
     rclpy.init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)
     stop = StopFlag()
     stop.install()

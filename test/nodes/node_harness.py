@@ -27,6 +27,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 import signal
+import struct
 import subprocess
 import sys
 import threading
@@ -81,11 +82,24 @@ def _cpu_list(text: str) -> list[int]:
     return cpus
 
 
+def _port_health_check(segment: Path, port: int) -> int | None:
+    data = segment.read_bytes()
+    key = struct.pack('<I', port)
+    at = data.find(key)
+    while at != -1:
+        _, listeners, timeout, wait = struct.unpack_from('<4I', data, at)
+        if 0 < listeners < 1000 and timeout and wait == timeout // 3:
+            return timeout
+        at = data.find(key, at + 1)
+    return None
+
+
 class NodeProcess:
     """One node executable in its own process group, with its output in a log file."""
 
     def __init__(self, module: str, params: dict[str, Any], log_dir: Path,
-                 args: tuple[str, ...] = (), ros_args: tuple[str, ...] = ()) -> None:
+                 args: tuple[str, ...] = (), ros_args: tuple[str, ...] = (),
+                 env_changes: dict[str, str | None] | None = None) -> None:
         self.module = module
         self.log_path = log_dir / f'{module}-{time.monotonic_ns()}.log'
         command = [sys.executable, '-m', f'debc_ros.nodes.{module}', *args, '--ros-args',
@@ -95,6 +109,11 @@ class NodeProcess:
         env = dict(os.environ)
         env['PYTHONPATH'] = os.pathsep.join(filter(None, [str(ROOT), env.get('PYTHONPATH')]))
         env['PYTHONUNBUFFERED'] = '1'
+        for name, value in (env_changes or {}).items():
+            if value is None:
+                env.pop(name, None)
+            else:
+                env[name] = value
         self._log = open(self.log_path, 'w')
         self.popen = subprocess.Popen(command, cwd=ROOT, env=env, stdout=self._log,
                                       stderr=subprocess.STDOUT, start_new_session=True)
@@ -128,6 +147,26 @@ class NodeProcess:
                     found.add(frozenset(_cpu_list(line.split(':', 1)[1].strip())))
         return found
 
+    def shm_health_checks(self) -> dict[int, int | None]:
+        """
+        Give healthy_check_timeout_ms of each Fast DDS shared-memory port this process listens on.
+
+        A listener holds a lock on its port's ``_el`` file (/proc/locks); the port's node in the
+        segment starts with the port id, listener count, that timeout and a third of it (Fast DDS
+        2.14 SharedMemGlobal::PortNode). None: the node was not found.
+        """
+        locked = set()
+        for line in Path('/proc/locks').read_text().splitlines():
+            fields = line.split()
+            if len(fields) >= 6 and fields[4] == str(self.popen.pid):
+                locked.add(int(fields[5].rsplit(':', 1)[1]))
+        found = {}
+        for lock in Path('/dev/shm').glob('fastrtps_port*_el'):
+            if lock.stat().st_ino in locked:
+                port = int(lock.name[len('fastrtps_port'):-len('_el')])
+                found[port] = _port_health_check(lock.with_name(f'fastrtps_port{port}'), port)
+        return found
+
     def close(self) -> None:
         if self.popen.poll() is None:
             self.send(signal.SIGKILL)
@@ -145,8 +184,8 @@ def nodes(tmp_path):
     started: list[NodeProcess] = []
 
     def start(module: str, *args: str, ros_args: tuple[str, ...] = (),
-              **params: Any) -> NodeProcess:
-        process = NodeProcess(module, params, tmp_path, args, ros_args)
+              env_changes: dict[str, str | None] | None = None, **params: Any) -> NodeProcess:
+        process = NodeProcess(module, params, tmp_path, args, ros_args, env_changes)
         started.append(process)
         return process
 

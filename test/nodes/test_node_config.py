@@ -218,3 +218,25 @@ def test_launch_file_arguments_and_nodes(monkeypatch):
                     assert merged['mode'] == mode
                 if node.kwargs['executable'] == 'controller':
                     assert merged['controller_type'] == 'smc'
+
+
+_PLAIN_PROFILE = """<?xml version="1.0" encoding="UTF-8"?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <participant profile_name="plain" is_default_profile="true"><rtps/></participant>
+</profiles>
+"""
+
+
+def test_a_node_loads_the_fast_dds_profile_unless_the_user_gives_one(nodes, tmp_path):
+    # The ports a node listens on answer a health check within 10 ms, not 333 ms
+    # (eProsima/Fast-DDS#6535, debc_ros/nodes/fastdds.xml); a user's own profile wins.
+    mine = tmp_path / 'plain.xml'
+    mine.write_text(_PLAIN_PROFILE)
+    ours = nodes('plant_simulator', env_changes={'FASTRTPS_DEFAULT_PROFILES_FILE': None})
+    theirs = nodes('plant_simulator', ros_args=('-r', '__node:=plant_with_own_profile'),
+                   env_changes={'FASTRTPS_DEFAULT_PROFILES_FILE': str(mine)})
+    for process in (ours, theirs):
+        harness.wait_until(lambda p=process: len(p.shm_health_checks()) >= 2, 30.0,
+                           f'the shared-memory ports of {process.module}')
+    assert set(ours.shm_health_checks().values()) == {30}, ours.log()
+    assert set(theirs.shm_health_checks().values()) == {1000}, theirs.log()

@@ -134,6 +134,48 @@ def test_aligned_start_gives_up_an_instant_it_missed(monkeypatch, overshoot, ins
     assert all(s > 0 for s in clock.sleeps)
 
 
+@pytest.mark.parametrize('environ, expected', [
+    ({}, True),
+    ({'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp'}, True),
+    ({'RMW_IMPLEMENTATION': 'rmw_fastrtps_dynamic_cpp'}, True),
+    ({'RMW_IMPLEMENTATION': 'rmw_cyclonedds_cpp'}, False),
+    ({'FASTRTPS_DEFAULT_PROFILES_FILE': '/etc/mine.xml'}, False),
+    ({'FASTDDS_DEFAULT_PROFILES_FILE': '/etc/mine.xml'}, False),
+])
+def test_the_fast_dds_profile_is_a_default_only(environ, expected, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    given = dict(environ)
+    path = runtime.default_dds_profile(given)
+    assert (path is not None) is expected
+    if expected:
+        assert given == {**environ, 'FASTRTPS_DEFAULT_PROFILES_FILE': str(runtime.FASTDDS_PROFILE)}
+        assert runtime.FASTDDS_PROFILE.is_file()
+    else:
+        assert given == environ
+    # A profile in the working directory is Fast DDS's own default: it is left to apply.
+    (tmp_path / 'DEFAULT_FASTRTPS_PROFILES.xml').write_text('<profiles/>')
+    assert runtime.default_dds_profile({}) is None
+
+
+def test_the_fast_dds_profile_shortens_the_shared_memory_health_check():
+    # healthy_check_timeout_ms is what eProsima/Fast-DDS#6535 waits a third of; Fast DDS uses
+    # it only for user transports, so the built-in ones must be off.
+    import xml.etree.ElementTree as ET
+    ns = {'p': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
+    root = ET.parse(runtime.FASTDDS_PROFILE).getroot()
+    (shm,) = [d for d in root.iterfind('p:transport_descriptors/p:transport_descriptor', ns)
+              if d.findtext('p:type', namespaces=ns) == 'SHM']
+    assert int(shm.findtext('p:healthy_check_timeout_ms', namespaces=ns)) == 30
+    (participant,) = root.iterfind('p:participant', ns)
+    assert participant.get('is_default_profile') == 'true'
+    rtps = participant.find('p:rtps', ns)
+    assert rtps.findtext('p:useBuiltinTransports', namespaces=ns) == 'false'
+    used = [t.text for t in rtps.iterfind('p:userTransports/p:transport_id', ns)]
+    declared = [d.findtext('p:transport_id', namespaces=ns)
+                for d in root.iterfind('p:transport_descriptors/p:transport_descriptor', ns)]
+    assert used == declared and len(declared) == 2
+
+
 def test_help_flag_before_ros_args_only():
     assert wants_help(['--help'])
     assert wants_help(['-h', '--ros-args'])

@@ -174,12 +174,11 @@ def test_data_files_installed(workspace, installed):
 
 
 def test_package_data_installed(workspace, installed):
-    # The fair presets read their tune result from the installed package, not from the source.
-    module = Path(installed['module'])
-    installed_copy = module.parent / 'core' / 'controllers' / 'fair.json'
-    source = workspace / 'src' / PACKAGE / PACKAGE / 'core' / 'controllers' / 'fair.json'
-    assert installed_copy.is_file(), f'not installed: {installed_copy}'
-    assert installed_copy.read_bytes() == source.read_bytes()
+    # Read at run time beside their modules: the fair presets and the nodes' Fast DDS profile.
+    source = workspace / 'src' / PACKAGE / PACKAGE
+    package = Path(installed['module']).parent
+    for relative in ('core/controllers/fair.json', 'nodes/fastdds.xml'):
+        assert (package / relative).read_bytes() == (source / relative).read_bytes(), relative
 
 
 def test_console_scripts_run_like_ros2_run(declared, installed):
@@ -213,11 +212,3 @@ def test_console_scripts_run_like_ros2_run(declared, installed):
     assert not problems, (
         'console scripts in setup.py that `ros2 run debc_ros <name>` could not use:\n'
         + '\n\n'.join(problems))
-
-
-def test_package_data_installed(workspace, installed):
-    # Read at run time beside their modules: the fair presets and the nodes' Fast DDS profile.
-    source = workspace / 'src' / PACKAGE / PACKAGE
-    package = Path(installed['module']).parent
-    for relative in ('core/controllers/fair.json', 'nodes/fastdds.xml'):
-        assert (package / relative).read_bytes() == (source / relative).read_bytes(), relative

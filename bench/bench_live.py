@@ -1,0 +1,233 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The live loop as a user starts it: the four executables at their defaults and one plain watcher.
+
+Each of ``--runs`` runs starts ``plant_simulator``, ``trajectory_generator``, ``controller`` and
+``recorder -o BAG`` as ``ros2 run`` would (the console scripts, no parameter), plus one more
+process: a plain rclpy 1 kHz ``/joint_states`` subscriber (SingleThreadedExecutor, Fast DDS
+at its own defaults unless ``--watcher-profile``, unpinned). After ``--settle`` s it takes the
+four processes' CPU from /proc over ``--window`` s, then stops everything with SIGINT. From the
+bag, over the same last ``--window`` s: held commands, late ticks and missed steps of the
+plant's status, commands the controller withheld, watchdog trips of the whole run; and
+``analyze``'s steady RMS e_phi against ``simulate('debc', 'disturbed', duration=10,
+delay_steps=1)``.
+
+Baseline measured in the same run: the round trip of one byte through a pipe between two
+processes on one CPU and on two, which tells a quiet machine from a slow one (cross-CPU
+wakeups of these virtual CPUs range from about 40 to over 100 us): compare runs side by side.
+
+Prints one JSON object, with the verdict of each criterion of the live-loop issue's done-when.
+Runs on a private ROS_DOMAIN_ID, localhost only unless ``--subnet``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+import shutil
+import signal
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import time
+
+from common import claim_domain, cpu_seconds
+
+EXECUTABLES = ('plant_simulator', 'trajectory_generator', 'controller', 'recorder')
+WATCHER = """
+import sys, time, rclpy
+from rclpy.executors import SingleThreadedExecutor
+from sensor_msgs.msg import JointState
+rclpy.init()
+node = rclpy.create_node('outside_watcher')
+count = [0]
+node.create_subscription(JointState, '/joint_states',
+                         lambda m: count.__setitem__(0, count[0] + 1), 10)
+executor = SingleThreadedExecutor()
+executor.add_node(node)
+end = time.monotonic() + float(sys.argv[1])
+while time.monotonic() < end:
+    executor.spin_once(timeout_sec=0.1)
+print(count[0], flush=True)
+"""
+GOALS = {'held_command_share': 0.005, 'cpu_cores_total': 0.9, 'watchdog_trips': 0,
+         'rms_ratio_deviation': 0.25}
+
+
+def pipe_round_trip_us(cpus: tuple[int, int], count: int = 20000) -> float:
+    """Mean round trip of one byte between two processes pinned to cpus[0] and cpus[1]."""
+    there, back = os.pipe(), os.pipe()
+    child = os.fork()
+    if child == 0:
+        os.sched_setaffinity(0, {cpus[1]})
+        for _ in range(count):
+            os.read(there[0], 1)
+            os.write(back[1], b'x')
+        os._exit(0)
+    previous = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {cpus[0]})
+    start = time.perf_counter()
+    for _ in range(count):
+        os.write(there[1], b'x')
+        os.read(back[0], 1)
+    elapsed = time.perf_counter() - start
+    os.waitpid(child, 0)
+    os.sched_setaffinity(0, previous)
+    for fd in (*there, *back):
+        os.close(fd)
+    return round(elapsed / count * 1e6, 1)
+
+
+def _start(command: list[str], log: Path, env: dict) -> subprocess.Popen:
+    return subprocess.Popen(command, env=env, stdout=log.open('w'), stderr=subprocess.STDOUT,
+                            start_new_session=True)
+
+
+def _stop(process: subprocess.Popen, timeout: float = 30.0) -> int:
+    if process.poll() is None:
+        os.killpg(process.pid, signal.SIGINT)
+    try:
+        return process.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(process.pid, signal.SIGKILL)
+        return process.wait()
+
+
+def counters(bag: Path, window: float) -> dict:
+    """Plant and controller counters over the last window s of plant time in the bag."""
+    from debc_ros.bag import read_run
+    run = read_run(bag, required=('/controller/telemetry',))
+    status, stats = run.status, run.loop_stats
+    times = status.t
+    first = max(0, int((times >= times[-1] - window).argmax()) - 1)
+    column = {name: status.column(name) for name in status.names}
+    steps = max(1.0, float(column['steps'][-1] - column['steps'][first]))
+    keep = stats.t >= stats.t[-1] - window
+    withheld = stats.column('withheld')[keep]
+
+    def share(name: str) -> float:
+        return round(float(column[name][-1] - column[name][first]) / steps, 5)
+
+    return {'steps': int(steps), 'held_command_share': share('held_commands'),
+            'late_tick_share': share('late_ticks'),
+            'missed_steps': int(column['missed_steps'][-1] - column['missed_steps'][first]),
+            'withheld_command_share': round(float(withheld[-1] - withheld[0]) / steps, 5),
+            'watchdog_trips': int(column['watchdog_trips'][-1])}
+
+
+def tracking(bag: Path) -> dict:
+    from debc_ros.bag.analyze import analyze
+    from debc_ros.core.simulator import simulate
+    ours = analyze(bag, bag.with_name(bag.name + '_analysis'),
+                   figures=False).metrics['rms_error_steady_phi']
+    model = simulate('debc', 'disturbed', duration=10, delay_steps=1).metrics.rms_error_steady[0]
+    return {'rms_error_steady_phi': ours, 'model_rms_error_steady_phi': model,
+            'rms_ratio': round(ours / model, 3)}
+
+
+def one_run(directory: Path, scripts: Path, args: argparse.Namespace) -> dict:
+    env = dict(os.environ, PYTHONUNBUFFERED='1')
+    watcher_env = dict(env)
+    watcher_env.pop('FASTRTPS_DEFAULT_PROFILES_FILE', None)
+    if args.watcher_profile:
+        from debc_ros.nodes.runtime import FASTDDS_PROFILE
+        watcher_env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(FASTDDS_PROFILE)
+    bag = directory / 'bag'
+    arguments = {'recorder': ['-o', str(bag)]}
+    nodes = {name: _start([str(scripts / name), *arguments.get(name, [])],
+                          directory / f'{name}.log', env)
+             for name in EXECUTABLES}
+    watcher = subprocess.Popen([sys.executable, '-c', WATCHER,
+                                str(args.settle + args.window + 2.0)],
+                               env=watcher_env, stdout=subprocess.PIPE, text=True,
+                               start_new_session=True)
+    try:
+        time.sleep(args.settle)
+        before = {name: cpu_seconds(p.pid) for name, p in nodes.items()}
+        start = time.monotonic()
+        time.sleep(args.window)
+        elapsed = time.monotonic() - start
+        cpu = {name: round((cpu_seconds(p.pid) - before[name]) / elapsed, 3)
+               for name, p in nodes.items()}
+        cpu['total'] = round(sum(cpu.values()), 3)
+        time.sleep(1.0)
+    finally:
+        codes = {name: _stop(p) for name, p in nodes.items()}
+        outside = watcher.communicate(timeout=60)[0].strip()
+    result = {'cpu_cores': cpu, 'exit_codes': codes,
+              'watcher_states': int(outside) if outside.isdigit() else None}
+    result.update(counters(bag, args.window))
+    result.update(tracking(bag))
+    return result
+
+
+def verdict(runs: list[dict]) -> dict:
+    return {
+        'held_commands_at_most_0.5%': all(r['held_command_share'] <= GOALS['held_command_share']
+                                          for r in runs),
+        'cpu_at_most_0.9_cores': all(r['cpu_cores']['total'] <= GOALS['cpu_cores_total']
+                                     for r in runs),
+        'no_watchdog_trip': all(r['watchdog_trips'] == GOALS['watchdog_trips'] for r in runs),
+        'rms_within_25%_of_the_model': all(abs(r['rms_ratio'] - 1.0)
+                                           <= GOALS['rms_ratio_deviation'] for r in runs),
+    }
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--runs', type=int, default=3)
+    parser.add_argument('--settle', type=float, default=5.0,
+                        help='s from the start before CPU is taken')
+    parser.add_argument('--window', type=float, default=15.0, help='s measured in each run')
+    parser.add_argument('--watcher-profile', action='store_true',
+                        help="give the watcher the nodes' Fast DDS profile (docs/nodes.md)")
+    parser.add_argument('--subnet', action='store_true',
+                        help='the default discovery range instead of LOCALHOST')
+    parser.add_argument('--keep', type=Path, default=None,
+                        help='keep the bags and logs of each run under this directory')
+    args = parser.parse_args(argv)
+    scripts = Path(sysconfig.get_path('scripts'))
+    missing = [name for name in EXECUTABLES if shutil.which(name, path=str(scripts)) is None]
+    if missing:
+        parser.error(f'console scripts not installed in {scripts}: {", ".join(missing)}')
+    domain, _lock = claim_domain()
+    os.environ['ROS_DOMAIN_ID'] = str(domain)
+    if args.subnet:
+        os.environ.pop('ROS_AUTOMATIC_DISCOVERY_RANGE', None)
+    else:
+        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    usable = sorted(os.sched_getaffinity(0))
+    machine = {'cores': len(usable),
+               'pipe_round_trip_same_cpu_us': pipe_round_trip_us((usable[-1], usable[-1]))}
+    if len(usable) > 1:
+        machine['pipe_round_trip_cross_cpu_us'] = pipe_round_trip_us((usable[-1], usable[0]))
+    runs = []
+    with tempfile.TemporaryDirectory(prefix='bench_live_') as tmp:
+        for k in range(args.runs):
+            directory = Path(args.keep or tmp, f'run{k}')
+            directory.mkdir(parents=True)
+            runs.append(one_run(directory, scripts, args))
+    print(json.dumps({'machine': machine, 'settle_s': args.settle, 'window_s': args.window,
+                      'watcher_profile': args.watcher_profile, 'subnet': args.subnet,
+                      'runs': runs, 'done_when': verdict(runs)}, indent=1))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

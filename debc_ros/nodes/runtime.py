@@ -23,6 +23,9 @@ ExternalShutdownException are still a normal exit. A node that cannot start (an 
 parameter, or one of its ``EXPECTED_ERRORS`` such as an unreadable bag) exits with status 2 and
 one line on stderr.
 
+Before rclpy.init, Fast DDS is pointed at this package's profile (fastdds.xml: a shared-memory
+health check of 30 ms instead of 1000) unless the user gave one.
+
 Tools with a command line of their own (recorder, replay) pass ``cli``: it turns their
 arguments into parameter overrides, so every value still goes through the node's schema.
 """
@@ -226,7 +229,7 @@ def default_dds_profile(environ: dict | None = None) -> str | None:
     in the working directory, which Fast DDS would load by itself.
     """
     environ = os.environ if environ is None else environ
-    if not environ.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp').startswith('rmw_fastrtps'):
+    if not (environ.get('RMW_IMPLEMENTATION') or 'rmw_fastrtps_cpp').startswith('rmw_fastrtps'):
         return None
     if any(name in environ for name in _PROFILE_VARIABLES) or Path(_PROFILE_IN_CWD).exists():
         return None

@@ -137,6 +137,7 @@ def test_aligned_start_gives_up_an_instant_it_missed(monkeypatch, overshoot, ins
 @pytest.mark.parametrize('environ, expected', [
     ({}, True),
     ({'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp'}, True),
+    ({'RMW_IMPLEMENTATION': ''}, True),
     ({'RMW_IMPLEMENTATION': 'rmw_fastrtps_dynamic_cpp'}, True),
     ({'RMW_IMPLEMENTATION': 'rmw_cyclonedds_cpp'}, False),
     ({'FASTRTPS_DEFAULT_PROFILES_FILE': '/etc/mine.xml'}, False),

@@ -110,7 +110,7 @@ def _stop(process: subprocess.Popen, timeout: float = 30.0) -> int:
 
 
 def counters(bag: Path, window: float) -> dict:
-    """Plant and controller counters over the last window s of plant time in the bag."""
+    """Plant and controller counters over the last window s of the run, from the bag."""
     from debc_ros.bag import read_run
     run = read_run(bag, required=('/controller/telemetry',))
     status, stats = run.status, run.loop_stats

@@ -30,7 +30,8 @@ processes on one CPU and on two, which tells a quiet machine from a slow one (cr
 wakeups of these virtual CPUs range from about 40 to over 100 us): compare runs side by side.
 
 Prints one JSON object, with the verdict of each criterion of the live-loop issue's done-when.
-Runs on a private ROS_DOMAIN_ID, localhost only unless ``--subnet``.
+Runs on a private ROS_DOMAIN_ID with the default discovery range, as ``ros2 run`` does (the
+nodes' Fast DDS profile does not apply under ``--localhost``, docs/nodes.md).
 """
 
 from __future__ import annotations
@@ -197,8 +198,8 @@ def main(argv=None) -> int:
     parser.add_argument('--window', type=float, default=15.0, help='s measured in each run')
     parser.add_argument('--watcher-profile', action='store_true',
                         help="give the watcher the nodes' Fast DDS profile (docs/nodes.md)")
-    parser.add_argument('--subnet', action='store_true',
-                        help='the default discovery range instead of LOCALHOST')
+    parser.add_argument('--localhost', action='store_true',
+                        help='ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST instead of the default')
     parser.add_argument('--keep', type=Path, default=None,
                         help='keep the bags and logs of each run under this directory')
     args = parser.parse_args(argv)
@@ -208,10 +209,10 @@ def main(argv=None) -> int:
         parser.error(f'console scripts not installed in {scripts}: {", ".join(missing)}')
     domain, _lock = claim_domain()
     os.environ['ROS_DOMAIN_ID'] = str(domain)
-    if args.subnet:
-        os.environ.pop('ROS_AUTOMATIC_DISCOVERY_RANGE', None)
-    else:
+    if args.localhost:
         os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    else:
+        os.environ.pop('ROS_AUTOMATIC_DISCOVERY_RANGE', None)
     usable = sorted(os.sched_getaffinity(0))
     machine = {'cores': len(usable),
                'pipe_round_trip_same_cpu_us': pipe_round_trip_us((usable[-1], usable[-1]))}
@@ -224,7 +225,7 @@ def main(argv=None) -> int:
             directory.mkdir(parents=True)
             runs.append(one_run(directory, scripts, args))
     print(json.dumps({'machine': machine, 'settle_s': args.settle, 'window_s': args.window,
-                      'watcher_profile': args.watcher_profile, 'subnet': args.subnet,
+                      'watcher_profile': args.watcher_profile, 'localhost': args.localhost,
                       'runs': runs, 'done_when': verdict(runs)}, indent=1))
     return 0
 

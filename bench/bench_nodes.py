@@ -379,9 +379,6 @@ def main(argv=None) -> int:
     domain, _lock = claim_domain()
     os.environ['ROS_DOMAIN_ID'] = str(domain)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    # The ping-pong and the observer in this process use the nodes' Fast DDS profile.
-    from debc_ros.nodes.runtime import default_dds_profile
-    default_dds_profile()
     with_recorder = importlib.util.find_spec('debc_ros.nodes.recorder') is not None
     results = {'rate_hz': RATE, 'cores': os.cpu_count(), 'node_parameters': affinity or None,
                'executors': {}}

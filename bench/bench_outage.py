@@ -148,8 +148,6 @@ def main(argv=None) -> int:
     domain, _lock = claim_domain()
     os.environ['ROS_DOMAIN_ID'] = str(domain)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    from debc_ros.nodes.runtime import default_dds_profile
-    default_dds_profile()
     from debc_ros.core.model import DEFAULT_ELL_LIMITS
     rng = random.Random(args.seed)
     watcher = Watcher(DEFAULT_ELL_LIMITS)

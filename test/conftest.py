@@ -47,19 +47,17 @@ def pytest_configure(config: pytest.Config) -> None:
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ.pop('ROS_LOCALHOST_ONLY', None)
     os.environ.setdefault('RCUTILS_LOGGING_BUFFERED_STREAM', '1')
-    # Every rclpy participant of the session (this process, its helpers, the nodes) uses the
-    # nodes' Fast DDS profile, as a user is told to (docs/nodes.md). Under LOCALHOST, rmw adds
-    # its own shared-memory and UDP transports, so FASTDDS_BUILTIN_TRANSPORTS has no effect.
+    # Under LOCALHOST rmw configures the transports itself (shared memory and UDP), so neither
+    # FASTDDS_BUILTIN_TRANSPORTS nor the nodes' Fast DDS profile applies (docs/nodes.md); the
+    # one test of the profile runs a node with discovery off.
     os.environ.pop('FASTDDS_BUILTIN_TRANSPORTS', None)
-    from debc_ros.nodes.runtime import default_dds_profile
     os.environ.pop('FASTRTPS_DEFAULT_PROFILES_FILE', None)
-    default_dds_profile()
 
 
 def pytest_report_header(config: pytest.Config) -> str:
     return (f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} "
             f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']} "
-            f"FASTRTPS_DEFAULT_PROFILES_FILE={os.environ.get('FASTRTPS_DEFAULT_PROFILES_FILE')}")
+            f"RMW_IMPLEMENTATION={os.environ.get('RMW_IMPLEMENTATION', 'default')}")
 
 
 # Durations of whole tests (setup, call and teardown), measured while mutmut collects which

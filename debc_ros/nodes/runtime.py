@@ -24,7 +24,7 @@ parameter, or one of its ``EXPECTED_ERRORS`` such as an unreadable bag) exits wi
 one line on stderr.
 
 Before rclpy.init, Fast DDS is pointed at this package's profile (fastdds.xml: a shared-memory
-health check of 30 ms instead of 1000) unless the user gave one.
+health check of 30 ms instead of 1000) unless the user gave one or discovery is localhost only.
 
 Tools with a command line of their own (recorder, replay) pass ``cli``: it turns their
 arguments into parameter overrides, so every value still goes through the node's schema.
@@ -225,11 +225,16 @@ def default_dds_profile(environ: dict | None = None) -> str | None:
     Point Fast DDS at FASTDDS_PROFILE unless a profile is already given; return the path set.
 
     Called before rclpy.init, when Fast DDS reads its profiles. Nothing changes under another
-    RMW, with either profile variable set (to anything), or with a DEFAULT_FASTRTPS_PROFILES.xml
-    in the working directory, which Fast DDS would load by itself.
+    RMW, with either profile variable set (to anything), with a DEFAULT_FASTRTPS_PROFILES.xml in
+    the working directory, which Fast DDS would load by itself, or with discovery limited to
+    localhost: rmw then adds a shared-memory transport of its own after the profile's, and two
+    of them fight over the same ports ("Failed init_port ... open_and_lock_file failed").
     """
     environ = os.environ if environ is None else environ
     if not (environ.get('RMW_IMPLEMENTATION') or 'rmw_fastrtps_cpp').startswith('rmw_fastrtps'):
+        return None
+    if environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '').upper() == 'LOCALHOST' or \
+            environ.get('ROS_LOCALHOST_ONLY') == '1':
         return None
     if any(name in environ for name in _PROFILE_VARIABLES) or Path(_PROFILE_IN_CWD).exists():
         return None

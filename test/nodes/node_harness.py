@@ -115,6 +115,7 @@ class NodeProcess:
             else:
                 env[name] = value
         self._log = open(self.log_path, 'w')
+        self.started = time.time()
         self.popen = subprocess.Popen(command, cwd=ROOT, env=env, stdout=self._log,
                                       stderr=subprocess.STDOUT, start_new_session=True)
 
@@ -149,11 +150,12 @@ class NodeProcess:
 
     def shm_health_checks(self) -> dict[int, int | None]:
         """
-        Give healthy_check_timeout_ms of each Fast DDS shared-memory port this process listens on.
+        Give healthy_check_timeout_ms of each Fast DDS shared-memory port this process created.
 
-        A listener holds a lock on its port's ``_el`` file (/proc/locks); the port's node in the
-        segment starts with the port id, listener count, that timeout and a third of it (Fast DDS
-        2.14 SharedMemGlobal::PortNode). None: the node was not found.
+        A listener holds a lock on its port's ``_el`` file (/proc/locks); a port whose segment
+        is older than the process was created by another, which set its timeout. The port's node
+        in the segment starts with the port id, listener count, that timeout and a third of it
+        (Fast DDS 2.14 SharedMemGlobal::PortNode). None: the node was not found.
         """
         locked = set()
         for line in Path('/proc/locks').read_text().splitlines():
@@ -162,9 +164,10 @@ class NodeProcess:
                 locked.add(int(fields[5].rsplit(':', 1)[1]))
         found = {}
         for lock in Path('/dev/shm').glob('fastrtps_port*_el'):
-            if lock.stat().st_ino in locked:
-                port = int(lock.name[len('fastrtps_port'):-len('_el')])
-                found[port] = _port_health_check(lock.with_name(f'fastrtps_port{port}'), port)
+            port = int(lock.name[len('fastrtps_port'):-len('_el')])
+            segment = lock.with_name(f'fastrtps_port{port}')
+            if lock.stat().st_ino in locked and segment.stat().st_ctime >= self.started:
+                found[port] = _port_health_check(segment, port)
         return found
 
     def close(self) -> None:

@@ -228,15 +228,17 @@ _PLAIN_PROFILE = """<?xml version="1.0" encoding="UTF-8"?>
 
 
 def test_a_node_loads_the_fast_dds_profile_unless_the_user_gives_one(nodes, tmp_path):
-    # The ports a node listens on answer a health check within 10 ms, not 333 ms
-    # (eProsima/Fast-DDS#6535, debc_ros/nodes/fastdds.xml); a user's own profile wins.
+    # The ports a node creates answer a health check within 10 ms, not 333 ms
+    # (eProsima/Fast-DDS#6535, debc_ros/nodes/fastdds.xml); a user's own profile wins. Not under
+    # LOCALHOST (the session's range, where rmw sets the transports): discovery is off here.
     mine = tmp_path / 'plain.xml'
     mine.write_text(_PLAIN_PROFILE)
-    ours = nodes('plant_simulator', env_changes={'FASTRTPS_DEFAULT_PROFILES_FILE': None})
+    alone = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF', 'FASTRTPS_DEFAULT_PROFILES_FILE': None}
+    ours = nodes('plant_simulator', env_changes=alone)
     theirs = nodes('plant_simulator', ros_args=('-r', '__node:=plant_with_own_profile'),
-                   env_changes={'FASTRTPS_DEFAULT_PROFILES_FILE': str(mine)})
+                   env_changes={**alone, 'FASTRTPS_DEFAULT_PROFILES_FILE': str(mine)})
     for process in (ours, theirs):
-        harness.wait_until(lambda p=process: len(p.shm_health_checks()) >= 2, 30.0,
+        harness.wait_until(lambda p=process: len(p.shm_health_checks()) >= 1, 30.0,
                            f'the shared-memory ports of {process.module}')
     assert set(ours.shm_health_checks().values()) == {30}, ours.log()
     assert set(theirs.shm_health_checks().values()) == {1000}, theirs.log()

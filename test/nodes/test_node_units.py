@@ -142,6 +142,10 @@ def test_aligned_start_gives_up_an_instant_it_missed(monkeypatch, overshoot, ins
     ({'RMW_IMPLEMENTATION': 'rmw_cyclonedds_cpp'}, False),
     ({'FASTRTPS_DEFAULT_PROFILES_FILE': '/etc/mine.xml'}, False),
     ({'FASTDDS_DEFAULT_PROFILES_FILE': '/etc/mine.xml'}, False),
+    ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}, True),
+    ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF'}, True),
+    ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}, False),
+    ({'ROS_LOCALHOST_ONLY': '1'}, False),
 ])
 def test_the_fast_dds_profile_is_a_default_only(environ, expected, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)

@@ -227,13 +227,28 @@ _PLAIN_PROFILE = """<?xml version="1.0" encoding="UTF-8"?>
 """
 
 
+def _domain_without_ports() -> int:
+    """
+    Pick a domain outside the sessions' 1-200 whose user ports exist nowhere in /dev/shm.
+
+    Fast DDS reuses the segment of a port left by a process that died (the timeout stays the
+    one of whoever created it); participant p of domain d listens on 7411 + 250 d + 2 p.
+    """
+    for domain in range(232, 200, -1):
+        if not any(Path(f'/dev/shm/fastrtps_port{7411 + 250 * domain + 2 * p}').exists()
+                   for p in range(20)):
+            return domain
+    pytest.fail('every domain of 201-232 has shared-memory ports left in /dev/shm')
+
+
 def test_a_node_loads_the_fast_dds_profile_unless_the_user_gives_one(nodes, tmp_path):
     # The ports a node creates answer a health check within 10 ms, not 333 ms
     # (eProsima/Fast-DDS#6535, debc_ros/nodes/fastdds.xml); a user's own profile wins. Not under
     # LOCALHOST (the session's range, where rmw sets the transports): discovery is off here.
     mine = tmp_path / 'plain.xml'
     mine.write_text(_PLAIN_PROFILE)
-    alone = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF', 'FASTRTPS_DEFAULT_PROFILES_FILE': None}
+    alone = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF', 'FASTRTPS_DEFAULT_PROFILES_FILE': None,
+             'ROS_DOMAIN_ID': str(_domain_without_ports())}
     ours = nodes('plant_simulator', env_changes=alone)
     theirs = nodes('plant_simulator', ros_args=('-r', '__node:=plant_with_own_profile'),
                    env_changes={**alone, 'FASTRTPS_DEFAULT_PROFILES_FILE': str(mine)})

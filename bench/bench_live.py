@@ -41,13 +41,13 @@ import json
 import os
 from pathlib import Path
 import shutil
-import signal
 import subprocess
 import sys
 import sysconfig
 import tempfile
 import time
 
+from bench_nodes import Process
 from common import claim_domain, cpu_seconds
 
 EXECUTABLES = ('plant_simulator', 'trajectory_generator', 'controller', 'recorder')
@@ -95,21 +95,6 @@ def pipe_round_trip_us(cpus: tuple[int, int], count: int = 20000) -> float:
     return round(elapsed / count * 1e6, 1)
 
 
-def _start(command: list[str], log: Path, env: dict) -> subprocess.Popen:
-    return subprocess.Popen(command, env=env, stdout=log.open('w'), stderr=subprocess.STDOUT,
-                            start_new_session=True)
-
-
-def _stop(process: subprocess.Popen, timeout: float = 30.0) -> int:
-    if process.poll() is None:
-        os.killpg(process.pid, signal.SIGINT)
-    try:
-        return process.wait(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        os.killpg(process.pid, signal.SIGKILL)
-        return process.wait()
-
-
 def counters(bag: Path, window: float) -> dict:
     """Plant and controller counters over the last window s of the run, from the bag."""
     from debc_ros.bag import read_run
@@ -143,16 +128,16 @@ def tracking(bag: Path) -> dict:
 
 
 def one_run(directory: Path, scripts: Path, args: argparse.Namespace) -> dict:
-    env = dict(os.environ, PYTHONUNBUFFERED='1')
-    watcher_env = dict(env)
+    watcher_env = dict(os.environ)
     watcher_env.pop('FASTRTPS_DEFAULT_PROFILES_FILE', None)
     if args.watcher_profile:
         from debc_ros.nodes.runtime import FASTDDS_PROFILE
         watcher_env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(FASTDDS_PROFILE)
     bag = directory / 'bag'
     arguments = {'recorder': ['-o', str(bag)]}
-    nodes = {name: _start([str(scripts / name), *arguments.get(name, [])],
-                          directory / f'{name}.log', env)
+    # The console scripts themselves, run by this interpreter (their shebang's).
+    nodes = {name: Process([str(scripts / name), *arguments.get(name, [])],
+                           directory / f'{name}.log')
              for name in EXECUTABLES}
     watcher = subprocess.Popen([sys.executable, '-c', WATCHER,
                                 str(args.settle + args.window + 2.0)],
@@ -160,16 +145,16 @@ def one_run(directory: Path, scripts: Path, args: argparse.Namespace) -> dict:
                                start_new_session=True)
     try:
         time.sleep(args.settle)
-        before = {name: cpu_seconds(p.pid) for name, p in nodes.items()}
+        before = {name: cpu_seconds(p.popen.pid) for name, p in nodes.items()}
         start = time.monotonic()
         time.sleep(args.window)
         elapsed = time.monotonic() - start
-        cpu = {name: round((cpu_seconds(p.pid) - before[name]) / elapsed, 3)
+        cpu = {name: round((cpu_seconds(p.popen.pid) - before[name]) / elapsed, 3)
                for name, p in nodes.items()}
         cpu['total'] = round(sum(cpu.values()), 3)
         time.sleep(1.0)
     finally:
-        codes = {name: _stop(p) for name, p in nodes.items()}
+        codes = {name: p.stop() for name, p in nodes.items()}
         outside = watcher.communicate(timeout=60)[0].strip()
     result = {'cpu_cores': cpu, 'exit_codes': codes,
               'watcher_states': int(outside) if outside.isdigit() else None}

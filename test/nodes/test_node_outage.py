@@ -71,17 +71,21 @@ def plant_statuses(diagnostics) -> list:
             if s.name.startswith(f'{PLANT}: ')]
 
 
-def tracking_error(states, status, since: float) -> np.ndarray:
-    """|e_phi| (rad) of states received after since (monotonic), plant time from the origin."""
+def tracking_error(states, status, since_ns: int, until_ns: int) -> np.ndarray:
+    """|e_phi| (rad) of the states stamped in [since_ns, until_ns) (system time)."""
     origin = status_of(status)['origin']
     ref = SinusoidReference()
     errors = []
-    for received, msg in zip(states.received, states.messages()):
-        if received < since:
-            continue
-        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        errors.append(abs(msg.position[0] - ref(stamp - origin).q[0]))
+    for msg in states.messages():
+        stamp = harness.stamp_ns(msg)
+        if since_ns <= stamp < until_ns:
+            errors.append(abs(msg.position[0] - ref(stamp / 1e9 - origin).q[0]))
     return np.array(errors)
+
+
+def newest_stamp_ns(states) -> int:
+    last = states.last()
+    return -1 if last is None else harness.stamp_ns(last)
 
 
 def test_controller_outage_brakes_keeps_publishing_and_recovers(nodes, probe):
@@ -121,13 +125,21 @@ def test_controller_outage_brakes_keeps_publishing_and_recovers(nodes, probe):
     nodes('controller')
     wait_until(lambda: status_of(status).get('state') == harness.RUNNING, 20.0,
                'commands again')
-    running = time.monotonic()
-    wait_until(lambda: time.monotonic() > running + 5.0, 10.0, '5 s of tracking', poll=0.05)
-    error = tracking_error(states, status, running + 4.0)
+    # The probe saw the plant running at this system time or later; the window is by the
+    # states' stamps, so that a subscriber that lags behind cannot shift it.
+    running_ns = time.time_ns()
+    to_start = time.monotonic() - restarted
+    wait_until(lambda: newest_stamp_ns(states) >= running_ns + 5_000_000_000, 15.0,
+               'states of 5 s of tracking', poll=0.05)
+    error = tracking_error(states, status, running_ns + 4_000_000_000,
+                           running_ns + 5_000_000_000)
     # Back inside debc's steady bound (docs/reproduction.md: RMS 0.0023 rad at 1 kHz) with a
     # realtime allowance, within 5 s of the restart.
+    trace = tracking_error(states, status, running_ns - 500_000_000, running_ns + 5_000_000_000)
     assert error.size > 800 and float(np.sqrt(np.mean(error ** 2))) < 0.02, \
-        f'RMS e_phi {np.sqrt(np.mean(error ** 2)):.4f} rad, {running - restarted:.1f} s to start'
+        (f'RMS e_phi {np.sqrt(np.mean(error ** 2)):.4f} rad over {error.size} states, '
+         f'{to_start:.1f} s to start; |e_phi| every 0.25 s from 0.5 s before: '
+         f'{np.round(trace[::250], 3).tolist()}; plant status {status_of(status)}')
     assert status_of(status)['watchdog_trips'] == 1.0
     assert plant_statuses(diagnostics)[-1].level == DiagnosticStatus.OK
 

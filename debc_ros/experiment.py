@@ -183,6 +183,7 @@ class Monitor:
         self.recorded = -1
         self.recorder_matched = 0
         self._parameters = None
+        self._parameters_answered = False
         self.recorded_changed = time.monotonic()
         self.node.create_subscription(Float64MultiArray, contract.RECORDER_STATUS,
                                       self._on_recorder, 10)
@@ -229,6 +230,7 @@ class Monitor:
         self.origin = float('nan')
         self.recorded, self.recorded_changed = -1, time.monotonic()
         self.recorder_matched = 0
+        self._parameters_answered = False
 
     def spin(self, seconds: float) -> None:
         deadline = time.monotonic() + seconds
@@ -251,26 +253,47 @@ class Monitor:
                 raise ExperimentError(msg)
             self.spin(0.05)
 
-    def set_controller_parameter(self, name: str, value, timeout: float = 10.0) -> bool:
-        """Set a /controller parameter through its services, as ``ros2 param set`` does."""
-        from rclpy.parameter import Parameter
+    def controller_parameters(self, timeout: float = 10.0):
+        """
+        Give a client of /controller's parameter services whose answers are known to arrive.
+
+        A service's response to a client its writer has not matched yet is lost; one answered
+        request proves the path, so a switch made later lands within a few samples.
+        """
         from rclpy.parameter_client import AsyncParameterClient
         if self._parameters is None:
             self._parameters = AsyncParameterClient(self.node, 'controller')
-            if not self._parameters.wait_for_services(timeout_sec=timeout):
+        client = self._parameters
+        if not self._parameters_answered:   # by this run's controller
+            if not client.wait_for_services(timeout_sec=timeout):
                 msg = 'no /controller parameter services'
                 raise ExperimentError(msg)
+            self._call(lambda: client.get_parameters(['controller_type']), timeout,
+                       'reading controller_type')
+            self._parameters_answered = True
+        return client
+
+    def _call(self, request, timeout: float, what: str):
+        """Send request() until answered (resent each second: Fast DDS may lose a response)."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            # Idempotent: resent if Fast DDS lost the response to a client not yet matched.
-            future = self._parameters.set_parameters([Parameter(name, value=value)])
+            future = request()
             end = time.monotonic() + 1.0
             while not future.done() and time.monotonic() < end:
                 self.executor.spin_once(timeout_sec=0.01)
             if future.done():
-                return future.result().results[0].successful
-        msg = f'no answer to setting {name}'
+                return future.result()
+        msg = f'no answer to {what}'
         raise ExperimentError(msg)
+
+    def set_controller_parameter(self, name: str, value, timeout: float = 10.0) -> bool:
+        """Set a /controller parameter through its services, as ``ros2 param set`` does."""
+        from rclpy.parameter import Parameter
+        client = self.controller_parameters(timeout)
+        # Idempotent, so resending is safe.
+        result = self._call(lambda: client.set_parameters([Parameter(name, value=value)]),
+                            timeout, f'setting {name}')
+        return result.results[0].successful
 
     def close(self) -> None:
         self.executor.shutdown()
@@ -351,6 +374,8 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
                             out_dir))
         monitor.wait_for(lambda: monitor.recorder_matched >= EARLY_PUBLISHERS,
                          STARTUP_TIMEOUT, 'the recorder to match the controller', procs)
+        if switches:
+            monitor.controller_parameters(STARTUP_TIMEOUT)   # ready before the first switch
         # Recorder, controller and this monitor: the plant starts once all three listen.
         # The plant is the clock: it never runs on simulated time itself. In lockstep it stops
         # one step after the duration (the last state's input is the next state's effort) and

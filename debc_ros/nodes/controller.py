@@ -103,6 +103,9 @@ SILENT_AFTER = 1.0
 OVERRUN_WARN_SHARE = 0.01
 # At most this many future references are buffered for matching by stamp.
 REFERENCE_BUFFER = 100_000
+# Lockstep: a state the plant still re-sends this long (s, wall clock) after its command went
+# out did not get the command.
+LOST_AFTER = 1.0
 # Lockstep: warn when a state has waited this long (s, wall clock) for its reference.
 STARVED_AFTER = 1.0
 # Realtime: states queued for answering after a stall (the plant catches up as many periods).
@@ -206,7 +209,8 @@ class ControllerNode(SetupNode):
         self._older = None  # newest reference dropped from the buffer as too old
         self._tolerance_ns = self.period_ns // 4
         self._counts = {'overruns': 0, 'stale_states': 0, 'skipped': 0, 'nonfinite': 0,
-                        'withheld': 0}
+                        'withheld': 0, 'resent': 0}
+        self._sent: tuple[bytes, float] | None = None  # last command's bytes, perf_counter s
         # Realtime: ns after a grid instant until which the plant waits for that period's
         # command (its status' latch_delay); None: not known, every command is sent.
         self._latch_delay_ns: int | None = None
@@ -286,6 +290,7 @@ class ControllerNode(SetupNode):
             # Counted, so a status sent before the reset and arriving late changes nothing.
             self._last_stamp = -1
             self._last_u = None         # a fresh start, not a bumpless one
+            self._sent = None
             # The plant discards commands for RESET_GRACE s: answer x_0 after that.
             self._answer_after = time.perf_counter() + RESET_GRACE
             self._switch = self.law is not None
@@ -318,6 +323,8 @@ class ControllerNode(SetupNode):
             self._state = StateSample(stamp, x, received, 0.0, stamp)
             if stamp > self._last_stamp:
                 self._try_sample()
+            elif stamp == self._last_stamp:
+                self._resend_if_lost(received)
             return
         arrival = (time.time_ns() - stamp) / 1e9   # system time, as the wall clock reads it
         if self._origin_ns is None:
@@ -378,6 +385,25 @@ class ControllerNode(SetupNode):
         if ref is not None:
             self._sample(state, ref)
 
+    def _resend_if_lost(self, received: float) -> None:
+        """
+        Lockstep: send the last command again if the plant still re-sends the state it answers.
+
+        The plant re-sends only a waiting x_0, every RESEND_PERIOD until a command comes; it
+        answers one within a period. Still re-sent LOST_AFTER s after the command went out, x_0
+        was answered before the plant's subscription had matched this publisher, so the plant
+        never saw the command (a volatile reader takes nothing published before it matched):
+        the same bytes again, not a second step of the law.
+        """
+        if self._sent is None or received - self._sent[1] < LOST_AFTER:
+            return
+        self._counts['resent'] += 1
+        self.get_logger().warning(
+            f'the plant still waits at t={self._last_stamp / 1e9:.6f} s {LOST_AFTER:g} s after '
+            'its command was sent: sending it again', throttle_duration_sec=1.0)
+        self._sent = (self._sent[0], received)
+        self._cmd_pub.publish(self._sent[0])
+
     def _check_starved(self) -> None:
         """Lockstep: a state that waits long for its reference means mismatched sample grids."""
         if self._state is None or self._state.t_ns <= self._last_stamp:
@@ -414,7 +440,8 @@ class ControllerNode(SetupNode):
         if self._too_late(state.stamp):
             self._counts['withheld'] += 1
         else:
-            self._cmd_pub.publish(command_cdr(u1, u2))
+            self._sent = (command_cdr(u1, u2), time.perf_counter())
+            self._cmd_pub.publish(self._sent[0])
         done = time.perf_counter()
         if self.lockstep:
             latency = done - received

@@ -368,3 +368,41 @@ def test_realtime_controller_withholds_a_command_past_the_plants_deadline(contex
         while node._check is None and time.monotonic() < deadline:
             time.sleep(0.01)
         node.destroy_node()
+
+
+def test_lockstep_controller_resends_a_first_command_the_plant_never_got(context, monkeypatch):
+    """x_0 still re-sent a second after its command went out: the same bytes again, once."""
+    from debc_ros.nodes import controller
+    node = ControllerNode(context=context,
+                          parameter_overrides=[Parameter('mode', value='lockstep')])
+    sent = []
+    node._cmd_pub.publish = sent.append
+    node._cmd_pub.get_subscription_count = lambda: 1
+    clock = [100.0]
+    monkeypatch.setattr(controller.time, 'perf_counter', lambda: clock[0])
+    try:
+        ref = SinusoidReference()
+        node._on_reference(conv.reference_window_msg([(k / 1000, ref(k / 1000))
+                                                      for k in range(20)]))
+        x0 = conv.joint_state_cdr(0, (math.pi, 0.0, 1.0, 0.0), (0.0, 0.0))
+        node._on_state(x0)
+        assert len(sent) == 1 and node._samples == 1
+        # The plant re-sends x_0 every 50 ms until a command comes: in flight, not lost.
+        for _ in range(19):
+            clock[0] += 0.05
+            node._on_state(x0)
+        assert len(sent) == 1 and node._counts['resent'] == 0
+        clock[0] += 0.06   # over 1 s after the command: lost
+        node._on_state(x0)
+        assert sent == [sent[0], sent[0]] and node._counts['resent'] == 1
+        assert node._samples == 1   # the law ran once
+        clock[0] += 0.05
+        node._on_state(x0)
+        assert len(sent) == 2   # the next re-send waits another second
+        node._on_state(conv.joint_state_cdr(1_000_000, (math.pi, 0.0, 1.0, 0.0), (0.0, 0.0)))
+        assert len(sent) == 3 and node._samples == 2 and node._counts['resent'] == 1
+    finally:
+        deadline = time.monotonic() + 30.0
+        while node._check is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        node.destroy_node()

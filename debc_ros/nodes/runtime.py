@@ -144,7 +144,9 @@ def spin(executor: Executor, stop: StopFlag) -> None:
     rclpy 7.1's EventsExecutor.spin() runs no callback at all, busy-loops and ignores shutdown.
     Its ``spin_until_future_complete`` with a finite timeout works and stays in C++ between
     callbacks (a few percent faster than looping ``spin_once``); the future never completes, so
-    each call returns after SPIN_TIMEOUT and the flag is checked.
+    each call returns after SPIN_TIMEOUT and the flag is checked. Each call keeps about 32 bytes
+    in rclpy 7.1 (RSS +1 MB per 30,000 calls, with a new future or the same one; ``spin_once``
+    keeps nothing): about 1 MB an hour per process at this timeout.
     """
     if isinstance(executor, SingleThreadedExecutor):
         while not stop.raised and rclpy.ok():

@@ -210,7 +210,8 @@ class ControllerNode(SetupNode):
         self._tolerance_ns = self.period_ns // 4
         self._counts = {'overruns': 0, 'stale_states': 0, 'skipped': 0, 'nonfinite': 0,
                         'withheld': 0, 'resent': 0}
-        self._sent: tuple[bytes, float] | None = None  # last command's bytes, perf_counter s
+        # Lockstep: the last command's bytes and when it went out (perf_counter s).
+        self._sent: tuple[bytes, float] | None = None
         # Realtime: ns after a grid instant until which the plant waits for that period's
         # command (its status' latch_delay); None: not known, every command is sent.
         self._latch_delay_ns: int | None = None
@@ -437,14 +438,15 @@ class ControllerNode(SetupNode):
             self.get_logger().error(f'{self.law.name} returned a non-finite input '
                                     f'[{u1}, {u2}]: not published', throttle_duration_sec=1.0)
             return
+        command = command_cdr(u1, u2)
         if self._too_late(state.stamp):
             self._counts['withheld'] += 1
         else:
-            self._sent = (command_cdr(u1, u2), time.perf_counter())
-            self._cmd_pub.publish(self._sent[0])
+            self._cmd_pub.publish(command)
         done = time.perf_counter()
         if self.lockstep:
             latency = done - received
+            self._sent = (command, done)   # lockstep publishes every command
         else:
             latency = (time.time_ns() - state.stamp) / 1e9
             if self._last_stamp < 0 and self._origin_ns is None:

@@ -71,16 +71,18 @@ def plant_statuses(diagnostics) -> list:
             if s.name.startswith(f'{PLANT}: ')]
 
 
-def tracking_error(states, status, since_ns: int, until_ns: int) -> np.ndarray:
-    """|e_phi| (rad) of the states stamped in [since_ns, until_ns) (system time)."""
+def tracking_error(states, status, since_ns: int, until_ns: int
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """(stamps (ns, system time), |e_phi| (rad)) of the states stamped in [since_ns, until_ns)."""
     origin = status_of(status)['origin']
     ref = SinusoidReference()
-    errors = []
+    stamps, errors = [], []
     for msg in states.messages():
         stamp = harness.stamp_ns(msg)
         if since_ns <= stamp < until_ns:
+            stamps.append(stamp)
             errors.append(abs(msg.position[0] - ref(stamp / 1e9 - origin).q[0]))
-    return np.array(errors)
+    return np.array(stamps), np.array(errors)
 
 
 def newest_stamp_ns(states) -> int:
@@ -131,11 +133,11 @@ def test_controller_outage_brakes_keeps_publishing_and_recovers(nodes, probe):
     to_start = time.monotonic() - restarted
     wait_until(lambda: newest_stamp_ns(states) >= running_ns + 5_000_000_000, 15.0,
                'states of 5 s of tracking', poll=0.05)
-    error = tracking_error(states, status, running_ns + 4_000_000_000,
-                           running_ns + 5_000_000_000)
+    stamps, trace = tracking_error(states, status, running_ns - 500_000_000,
+                                   running_ns + 5_000_000_000)
+    error = trace[stamps >= running_ns + 4_000_000_000]
     # Back inside debc's steady bound (docs/reproduction.md: RMS 0.0023 rad at 1 kHz) with a
     # realtime allowance, within 5 s of the restart.
-    trace = tracking_error(states, status, running_ns - 500_000_000, running_ns + 5_000_000_000)
     assert error.size > 800 and float(np.sqrt(np.mean(error ** 2))) < 0.02, \
         (f'RMS e_phi {np.sqrt(np.mean(error ** 2)):.4f} rad over {error.size} states, '
          f'{to_start:.1f} s to start; |e_phi| every 0.25 s from 0.5 s before: '

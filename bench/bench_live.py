@@ -28,6 +28,10 @@ delay_steps=1)``.
 Baseline measured in the same run: the round trip of one byte through a pipe between two
 processes on one CPU and on two, which tells a quiet machine from a slow one (cross-CPU
 wakeups of these virtual CPUs range from about 40 to over 100 us): compare runs side by side.
+And in each run each CPU's steal time over the window (/proc/stat: the hypervisor ran
+something else on it), with the correlation, over 0.5 s bins, between the commands the plant
+held and the steal time of the loop's CPU: a stolen millisecond stops the plant and the
+controller alike.
 
 Prints one JSON object, with the verdict of each criterion of the live-loop issue's done-when.
 Runs on a private ROS_DOMAIN_ID with the default discovery range, as ``ros2 run`` does (the
@@ -45,10 +49,12 @@ import subprocess
 import sys
 import sysconfig
 import tempfile
+import threading
 import time
 
 from bench_nodes import Process
-from common import claim_domain, cpu_seconds
+from common import claim_domain, cpu_seconds, steal_seconds
+import numpy as np
 
 EXECUTABLES = ('plant_simulator', 'trajectory_generator', 'controller', 'recorder')
 WATCHER = """
@@ -67,6 +73,8 @@ while time.monotonic() < end:
     executor.spin_once(timeout_sec=0.1)
 print(count[0], flush=True)
 """
+STEAL_PERIOD = 0.1   # s between /proc/stat samples
+STEAL_BIN = 0.5      # s per bin of the held-commands / steal correlation
 GOALS = {'held_command_share': 0.005, 'cpu_cores_total': 0.9, 'watchdog_trips': 0,
          'rms_ratio_deviation': 0.25}
 
@@ -93,6 +101,48 @@ def pipe_round_trip_us(cpus: tuple[int, int], count: int = 20000) -> float:
     for fd in (*there, *back):
         os.close(fd)
     return round(elapsed / count * 1e6, 1)
+
+
+class StealSampler(threading.Thread):
+    """Sample every CPU's steal time with the system time, until stopped."""
+
+    def __init__(self) -> None:
+        super().__init__(daemon=True)
+        self.samples: list[tuple[float, dict[int, float]]] = []
+        self._done = threading.Event()
+
+    def run(self) -> None:
+        while True:
+            self.samples.append((time.time(), steal_seconds()))
+            if self._done.wait(STEAL_PERIOD):
+                return
+
+    def stop(self) -> None:
+        self._done.set()
+        self.join()
+
+    def steal(self, cpu: int, times: np.ndarray) -> np.ndarray:
+        """Steal time (s) of one CPU accumulated up to each of times (system time, s)."""
+        t = np.array([sample[0] for sample in self.samples])
+        return np.interp(times, t, [sample[1][cpu] for sample in self.samples])
+
+
+def steal_report(sampler: StealSampler, bag: Path, window: float) -> dict:
+    """Each CPU's steal share over the window, and how held commands follow the loop's CPU's."""
+    from debc_ros.bag import read_run
+    status = read_run(bag).status
+    end = status.t[-1]
+    start = end - window
+    cpus = sorted(sampler.samples[0][1])
+    share = {str(cpu): round(float(np.diff(sampler.steal(cpu, np.array([start, end])))[0])
+                             / window, 5) for cpu in cpus}
+    edges = np.arange(start, end + 1e-9, STEAL_BIN)
+    held = np.interp(edges, status.t, status.column('held_commands'))
+    stolen = sampler.steal(cpus[-1], edges)   # the plant and the controller: cpu_affinity -1
+    correlation = None
+    if np.ptp(np.diff(held)) > 0 and np.ptp(np.diff(stolen)) > 0:
+        correlation = round(float(np.corrcoef(np.diff(held), np.diff(stolen))[0, 1]), 2)
+    return {'steal_share': share, 'held_steal_correlation': correlation}
 
 
 def counters(bag: Path, window: float) -> dict:
@@ -143,6 +193,8 @@ def one_run(directory: Path, scripts: Path, args: argparse.Namespace) -> dict:
                                 str(args.settle + args.window + 2.0)],
                                env=watcher_env, stdout=subprocess.PIPE, text=True,
                                start_new_session=True)
+    sampler = StealSampler()
+    sampler.start()
     try:
         time.sleep(args.settle)
         before = {name: cpu_seconds(p.popen.pid) for name, p in nodes.items()}
@@ -155,10 +207,12 @@ def one_run(directory: Path, scripts: Path, args: argparse.Namespace) -> dict:
         time.sleep(1.0)
     finally:
         codes = {name: p.stop() for name, p in nodes.items()}
+        sampler.stop()
         outside = watcher.communicate(timeout=60)[0].strip()
     result = {'cpu_cores': cpu, 'exit_codes': codes,
               'watcher_states': int(outside) if outside.isdigit() else None}
     result.update(counters(bag, args.window))
+    result.update(steal_report(sampler, bag, args.window))
     result.update(tracking(bag))
     return result
 

@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""What the process benchmarks share: a private ROS domain and a process's CPU time."""
+"""What the process benchmarks share: a private ROS domain, a process's CPU time, steal time."""
 
 import fcntl
 import os
@@ -38,3 +38,18 @@ def cpu_seconds(pid: int) -> float:
     """Return user plus system CPU time (s) of a process, from /proc."""
     fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / TICK
+
+
+def steal_seconds() -> dict[int, float]:
+    """
+    Return each CPU's steal time (s) from /proc/stat: time the hypervisor ran something else.
+
+    A virtual CPU that is stolen for a few milliseconds stops every process on it, which a
+    1 kHz loop sees as a late tick or a late command; it is the machine's share, not ours.
+    """
+    steal = {}
+    for line in Path('/proc/stat').read_text().splitlines():
+        name, *fields = line.split()
+        if name.startswith('cpu') and name != 'cpu' and len(fields) >= 8:
+            steal[int(name[3:])] = int(fields[7]) / TICK
+    return steal

@@ -185,6 +185,12 @@ def one_run(directory: Path, scripts: Path, args: argparse.Namespace) -> dict:
         watcher_env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(FASTDDS_PROFILE)
     bag = directory / 'bag'
     arguments = {'recorder': ['-o', str(bag)]}
+    for item in args.param:
+        name, _, value = item.partition(':')
+        own = arguments.setdefault(name, [])
+        if '--ros-args' not in own:
+            own.append('--ros-args')
+        own += ['-p', value]
     # The console scripts themselves, run by this interpreter (their shebang's).
     nodes = {name: Process([str(scripts / name), *arguments.get(name, [])],
                            directory / f'{name}.log')
@@ -239,10 +245,16 @@ def main(argv=None) -> int:
                         help="give the watcher the nodes' Fast DDS profile (docs/nodes.md)")
     parser.add_argument('--localhost', action='store_true',
                         help='ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST instead of the default')
+    parser.add_argument('--param', action='append', default=[], metavar='NODE:NAME:=VALUE',
+                        help='a parameter of one executable instead of its default, e.g. '
+                        'plant_simulator:cpu_wakeup_latency:=0')
     parser.add_argument('--keep', type=Path, default=None,
                         help='keep the bags and logs of each run under this directory')
     args = parser.parse_args(argv)
     scripts = Path(sysconfig.get_path('scripts'))
+    unknown = {item.partition(':')[0] for item in args.param} - set(EXECUTABLES)
+    if unknown:
+        parser.error(f'--param for an unknown executable: {", ".join(sorted(unknown))}')
     missing = [name for name in EXECUTABLES if shutil.which(name, path=str(scripts)) is None]
     if missing:
         parser.error(f'console scripts not installed in {scripts}: {", ".join(missing)}')
@@ -265,6 +277,7 @@ def main(argv=None) -> int:
             runs.append(one_run(directory, scripts, args))
     print(json.dumps({'machine': machine, 'settle_s': args.settle, 'window_s': args.window,
                       'watcher_profile': args.watcher_profile, 'localhost': args.localhost,
+                      'parameters': args.param,
                       'runs': runs, 'done_when': verdict(runs)}, indent=1))
     return 0
 

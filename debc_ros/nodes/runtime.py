@@ -36,6 +36,7 @@ import gc
 import os
 from pathlib import Path
 import signal
+import struct
 import sys
 import time
 from typing import Any, Callable, Sequence
@@ -49,9 +50,10 @@ from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-__all__ = ['SetupNode', 'EXIT_BAD_PARAMETER', 'FASTDDS_PROFILE', 'StopFlag', 'aligned_start_ns',
-           'default_dds_profile', 'make_executor', 'run', 'set_cpu_affinity',
-           'set_realtime_priority', 'spin', 'split_ros_args', 'wall_clock', 'wants_help']
+__all__ = ['SetupNode', 'CPU_DMA_LATENCY', 'EXIT_BAD_PARAMETER', 'FASTDDS_PROFILE', 'StopFlag',
+           'aligned_start_ns', 'default_dds_profile', 'hold_wakeup_latency', 'make_executor',
+           'run', 'set_cpu_affinity', 'set_realtime_priority', 'spin', 'split_ros_args',
+           'wall_clock', 'wants_help']
 
 EXIT_BAD_PARAMETER = 2
 # aligned_start_ns spins this last stretch (ns) instead of sleeping.
@@ -63,6 +65,9 @@ FASTDDS_PROFILE = Path(__file__).with_name('fastdds.xml')
 # Where Fast DDS 2.14 (Jazzy) looks for a profile; a user's choice is never overridden.
 _PROFILE_VARIABLES = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
 _PROFILE_IN_CWD = 'DEFAULT_FASTRTPS_PROFILES.xml'
+# The kernel's PM QoS interface for the CPUs' wake-up latency: a request holds while the file
+# stays open, for every CPU (Documentation/power/pm_qos_interface.rst).
+CPU_DMA_LATENCY = Path('/dev/cpu_dma_latency')
 
 
 class SetupNode(Node):
@@ -171,6 +176,27 @@ def set_realtime_priority(priority: int) -> str | None:
     except (OSError, AttributeError) as error:
         return f'{type(error).__name__}: {error}'
     return None
+
+
+def hold_wakeup_latency(microseconds: int, device: Path = CPU_DMA_LATENCY
+                        ) -> tuple[int | None, str | None]:
+    """
+    Ask that every CPU wakes from idle within microseconds; return (descriptor, error).
+
+    The request lasts while the descriptor is open, and ends with the process however it
+    ends. 0 keeps idle CPUs in the polling state: on a virtual machine whose halted CPUs are
+    woken through the host, a wakeup across CPUs took 56-67 us instead of 8 (docs/nodes.md).
+    """
+    try:
+        fd = os.open(device, os.O_WRONLY)
+    except OSError as error:
+        return None, f'{type(error).__name__}: {error}'
+    try:
+        os.write(fd, struct.pack('=i', microseconds))
+    except OSError as error:
+        os.close(fd)
+        return None, f'{type(error).__name__}: {error}'
+    return fd, None
 
 
 def set_cpu_affinity(cpus: Sequence[float]) -> str | None:
@@ -302,6 +328,7 @@ def run(node_class: Callable[..., SetupNode], help_text: str,
     stop = StopFlag()
     stop.install()
     node = executor = None
+    latency_request = None
     code = 0
     try:
         node = node_class(parameter_overrides=overrides) if overrides else node_class()
@@ -311,8 +338,18 @@ def run(node_class: Callable[..., SetupNode], help_text: str,
         # keep the collector from walking it again, which costs tens of ms at a 1 kHz rate.
         gc.collect()
         gc.freeze()
+        realtime = _parameter(node, 'mode', '') == 'realtime'
+        latency = _parameter(node, 'cpu_wakeup_latency', -1)
+        if latency >= 0 and realtime:
+            latency_request, error = hold_wakeup_latency(latency)
+            if error:
+                node.get_logger().warning(f'cpu_wakeup_latency {latency} not applied ({error}); '
+                                          'the kernel chooses how deep idle CPUs sleep')
+            else:
+                node.get_logger().info(f'every CPU wakes within {latency} us while this node '
+                                       f'runs ({CPU_DMA_LATENCY})')
         priority = _parameter(node, 'realtime_priority', 0)
-        if priority and _parameter(node, 'mode', '') == 'realtime':
+        if priority and realtime:
             error = set_realtime_priority(priority)
             if error:
                 node.get_logger().warning(f'realtime_priority {priority} not applied ({error}); '
@@ -346,4 +383,6 @@ def run(node_class: Callable[..., SetupNode], help_text: str,
                 code = EXIT_BAD_PARAMETER
             node.destroy_node()
         rclpy.try_shutdown()
+        if latency_request is not None:
+            os.close(latency_request)
     return code

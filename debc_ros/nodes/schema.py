@@ -44,7 +44,8 @@ from rclpy.parameter import Parameter
 
 __all__ = ['AFFINITY', 'BESIDE_LOOP', 'BESIDE_LOOP_AFFINITY', 'BESIDE_LOOP_PARAMETERS',
            'Declared', 'EXECUTOR', 'LOOP_AFFINITY', 'LOOP_PARAMETERS', 'NodeParameters',
-           'ParameterError', 'descriptor', 'describe', 'parameter_file', 'usage']
+           'ParameterError', 'WAKEUP_LATENCY', 'descriptor', 'describe', 'parameter_file',
+           'usage']
 
 _INT64_MAX = 2 ** 63 - 1
 
@@ -60,6 +61,13 @@ PRIORITY = ParamSpec('realtime_priority', 0,
                      'CAP_SYS_NICE or root); 0 leaves the scheduler alone', 0, 99,
                      read_only=True)
 
+WAKEUP_LATENCY = ParamSpec('cpu_wakeup_latency', -1,
+                           'realtime: hold a request (PM QoS, /dev/cpu_dma_latency; needs root) '
+                           'that every CPU of the machine wakes from idle within this many us '
+                           'while the node runs; 0 keeps idle CPUs polling instead of halting '
+                           '(the quickest wakeups, CPUs that never sleep); -1 leaves it to the '
+                           'kernel', -1, 2_000_000_000, read_only=True)
+
 AFFINITY = ParamSpec('cpu_affinity', [],
                      'CPUs every thread of the process may run on, as indices into the CPUs it '
                      'may use (-1: the last); empty leaves the scheduler alone', -4096.0, 4095.0,
@@ -73,7 +81,8 @@ LOOP_AFFINITY = [-1.0]
 BESIDE_LOOP_AFFINITY = [-2.0]
 
 # The plant and the controller, sharing the last CPU unless told otherwise.
-LOOP_PARAMETERS = (MODE, EXECUTOR, PRIORITY, replace(AFFINITY, default=LOOP_AFFINITY))
+LOOP_PARAMETERS = (MODE, EXECUTOR, PRIORITY, WAKEUP_LATENCY,
+                   replace(AFFINITY, default=LOOP_AFFINITY))
 # The recorder's, and with the mode and priority the generator's: beside the loop's CPU.
 BESIDE_LOOP = replace(AFFINITY, default=BESIDE_LOOP_AFFINITY)
 BESIDE_LOOP_PARAMETERS = (MODE, EXECUTOR, PRIORITY, BESIDE_LOOP)

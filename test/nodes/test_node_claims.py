@@ -17,12 +17,14 @@
 import math
 import os
 import signal
+import struct
 import time
 
 from debc_ros import contract
 from debc_ros.core.controllers import make_controller
 from debc_ros.core.model import UNLIMITED
 from debc_ros.core.reference import SinusoidReference
+from debc_ros.nodes import runtime
 from debc_ros.nodes.conversions import reference_window_msg, stamped_from_msg, window_from_msg
 import node_harness as harness
 import numpy as np
@@ -105,6 +107,30 @@ def test_loop_statistics_of_a_realtime_run(nodes, probe, tmp_path):
     for counter in ('overruns', 'stale_states', 'skipped'):
         assert np.all(np.diff(col[counter]) >= 0.0), counter
     assert status_of(status)['state'] == harness.RUNNING
+
+
+def strictest_wakeup_latency() -> int | None:
+    """Return the request in force (us), as the kernel reports it; None if it may not be read."""
+    try:
+        return struct.unpack('=i', runtime.CPU_DMA_LATENCY.read_bytes()[:4])[0]
+    except OSError:
+        return None
+
+
+def test_cpu_wakeup_latency_holds_the_request_while_the_node_runs(nodes):
+    """Read from outside: the kernel's strictest request, before, during and after the run."""
+    before = strictest_wakeup_latency()
+    plant = nodes('plant_simulator', cpu_wakeup_latency=7)
+    wait_until(lambda: 'cpu_wakeup_latency' in plant.log() or 'wakes within' in plant.log(),
+               harness.DISCOVERY_TIMEOUT, 'the plant to apply cpu_wakeup_latency')
+    if before is None:
+        # Not root: the node says so and runs at the kernel's choice.
+        assert 'cpu_wakeup_latency 7 not applied (PermissionError' in plant.log()
+    else:
+        assert 'every CPU wakes within 7 us while this node runs' in plant.log()
+        assert strictest_wakeup_latency() == min(before, 7)
+    assert plant.stop(signal.SIGINT) == 0
+    assert strictest_wakeup_latency() == before
 
 
 def test_the_controller_never_publishes_a_non_finite_command(nodes, probe):

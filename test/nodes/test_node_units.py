@@ -20,6 +20,8 @@ spun, so these run in a fraction of a second.
 """
 
 import math
+import os
+import struct
 import time
 
 from debc_ros.core.disturbance import disturbance_case
@@ -179,6 +181,21 @@ def test_the_fast_dds_profile_shortens_the_shared_memory_health_check():
     declared = [d.findtext('p:transport_id', namespaces=ns)
                 for d in root.iterfind('p:transport_descriptors/p:transport_descriptor', ns)]
     assert used == declared and len(declared) == 2
+
+
+def test_a_wake_up_latency_request_is_the_value_written_and_lasts_while_open(tmp_path):
+    # The kernel reads one native 32-bit integer (us) per open file of /dev/cpu_dma_latency.
+    device = tmp_path / 'cpu_dma_latency'
+    device.write_bytes(b'')
+    fd, error = runtime.hold_wakeup_latency(7, device)
+    assert error is None and fd is not None
+    try:
+        assert device.read_bytes() == struct.pack('=i', 7)
+        os.fstat(fd)   # still open: the request holds until the descriptor is closed
+    finally:
+        os.close(fd)
+    fd, error = runtime.hold_wakeup_latency(0, tmp_path / 'missing' / 'cpu_dma_latency')
+    assert fd is None and error.startswith('FileNotFoundError: ')
 
 
 def test_help_flag_before_ros_args_only():

@@ -16,7 +16,8 @@
 The live loop as a user starts it: the four executables at their defaults and one plain watcher.
 
 Each of ``--runs`` runs starts ``plant_simulator``, ``trajectory_generator``, ``controller`` and
-``recorder -o BAG`` as ``ros2 run`` would (the console scripts, no parameter), plus one more
+``recorder -o BAG`` as ``ros2 run`` would (the console scripts, or with ``--scripts`` the
+executables of a colcon workspace, which are what ``ros2 run`` starts), plus one more
 process: a plain rclpy 1 kHz ``/joint_states`` subscriber (SingleThreadedExecutor, Fast DDS
 at its own defaults unless ``--watcher-profile``, unpinned). After ``--settle`` s it takes the
 four processes' CPU from /proc over ``--window`` s, then stops everything with SIGINT. From the
@@ -245,19 +246,23 @@ def main(argv=None) -> int:
                         help="give the watcher the nodes' Fast DDS profile (docs/nodes.md)")
     parser.add_argument('--localhost', action='store_true',
                         help='ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST instead of the default')
+    parser.add_argument('--scripts', type=Path, default=None,
+                        help='directory of the executables (default: the console scripts of '
+                        'this interpreter); install/debc_ros/lib/debc_ros of a colcon workspace '
+                        'runs what ros2 run runs')
     parser.add_argument('--param', action='append', default=[], metavar='NODE:NAME:=VALUE',
                         help='a parameter of one executable instead of its default, e.g. '
                         'plant_simulator:cpu_wakeup_latency:=0')
     parser.add_argument('--keep', type=Path, default=None,
                         help='keep the bags and logs of each run under this directory')
     args = parser.parse_args(argv)
-    scripts = Path(sysconfig.get_path('scripts'))
+    scripts = args.scripts or Path(sysconfig.get_path('scripts'))
     unknown = {item.partition(':')[0] for item in args.param} - set(EXECUTABLES)
     if unknown:
         parser.error(f'--param for an unknown executable: {", ".join(sorted(unknown))}')
     missing = [name for name in EXECUTABLES if shutil.which(name, path=str(scripts)) is None]
     if missing:
-        parser.error(f'console scripts not installed in {scripts}: {", ".join(missing)}')
+        parser.error(f'executables not found in {scripts}: {", ".join(missing)}')
     domain, _lock = claim_domain()
     os.environ['ROS_DOMAIN_ID'] = str(domain)
     if args.localhost:
@@ -277,7 +282,7 @@ def main(argv=None) -> int:
             runs.append(one_run(directory, scripts, args))
     print(json.dumps({'machine': machine, 'settle_s': args.settle, 'window_s': args.window,
                       'watcher_profile': args.watcher_profile, 'localhost': args.localhost,
-                      'parameters': args.param,
+                      'scripts': str(scripts), 'parameters': args.param,
                       'runs': runs, 'done_when': verdict(runs)}, indent=1))
     return 0
 

@@ -256,7 +256,7 @@ def main(argv=None) -> int:
     parser.add_argument('--keep', type=Path, default=None,
                         help='keep the bags and logs of each run under this directory')
     args = parser.parse_args(argv)
-    scripts = args.scripts or Path(sysconfig.get_path('scripts'))
+    scripts = (args.scripts or Path(sysconfig.get_path('scripts'))).resolve()
     unknown = {item.partition(':')[0] for item in args.param} - set(EXECUTABLES)
     if unknown:
         parser.error(f'--param for an unknown executable: {", ".join(sorted(unknown))}')

@@ -192,7 +192,7 @@ def one_run(directory: Path, scripts: Path, args: argparse.Namespace) -> dict:
         if '--ros-args' not in own:
             own.append('--ros-args')
         own += ['-p', value]
-    # The console scripts themselves, run by this interpreter (their shebang's).
+    # The executables themselves, run by the interpreter of their shebang.
     nodes = {name: Process([str(scripts / name), *arguments.get(name, [])],
                            directory / f'{name}.log')
              for name in EXECUTABLES}

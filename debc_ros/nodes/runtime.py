@@ -185,7 +185,8 @@ def hold_wakeup_latency(microseconds: int, device: Path = CPU_DMA_LATENCY
 
     The request lasts while the descriptor is open, and ends with the process however it
     ends. 0 keeps idle CPUs in the polling state: on a virtual machine whose halted CPUs are
-    woken through the host, a wakeup across CPUs took 56-67 us instead of 8 (docs/nodes.md).
+    woken through the host, a one-byte pipe round trip between two CPUs took 8 us instead of
+    56-67 (docs/nodes.md).
     """
     try:
         fd = os.open(device, os.O_WRONLY)

@@ -25,9 +25,10 @@ ahead), so the command is out a law evaluation after the state, not at a timer t
   is ignored, so there is one command per plant step.
 * ``realtime``: plant time is the stamp minus the plant's ``origin`` (``/plant_simulator/status``;
   0 while the plant waits for its first command). The plant latches the command at its next
-  tick: one sample of delay, ``simulate(delay_steps=1)``. Every state is answered, in order; a
-  command the plant no longer waits for (the plant's ``latch_delay`` after the next grid
-  instant has passed) is withheld and counted. A state that is not newer in plant time than
+  tick: one sample of delay, ``simulate(delay_steps=1)``. Every state is answered, in order,
+  except one whose command the plant no longer waits for (the plant's ``latch_delay`` after
+  the next grid instant has passed): the law does not run for it and it is counted as
+  withheld. A state that is not newer in plant time than
   the last one used is counted stale and not answered; a 1 s wall-clock timer only notices that
   states stopped coming.
 
@@ -428,6 +429,14 @@ class ControllerNode(SetupNode):
         """Compute, publish the command, then record diagnostics and statistics (s, wall)."""
         start = time.perf_counter()
         t_ns, x, received, arrival = state.t_ns, state.x, state.received, state.arrival
+        if self._too_late(state.stamp):
+            # Its command would come after the plant stopped waiting for it. The law does not
+            # run for it either: a controller working through a backlog (a restart, a stall)
+            # would otherwise integrate its estimates over samples whose commands never act,
+            # and wind up (docs/nodes.md).
+            self._counts['withheld'] += 1
+            self._last_stamp = t_ns
+            return
         t = sample_time(t_ns, self.period_ns, self.period)
         ref = ref_item[1]
         if self._switch:
@@ -439,10 +448,7 @@ class ControllerNode(SetupNode):
                                     f'[{u1}, {u2}]: not published', throttle_duration_sec=1.0)
             return
         command = command_cdr(u1, u2)
-        if self._too_late(state.stamp):
-            self._counts['withheld'] += 1
-        else:
-            self._cmd_pub.publish(command)
+        self._cmd_pub.publish(command)
         done = time.perf_counter()
         if self.lockstep:
             latency = done - received

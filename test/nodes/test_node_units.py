@@ -349,7 +349,7 @@ def test_wire_bytes_are_the_messages_rclpy_would_publish():
 
 
 def test_realtime_controller_withholds_a_command_past_the_plants_deadline(context):
-    """The law runs for every state; a command the plant would take too late is not sent."""
+    """A state whose command the plant would take too late is not answered: no law step."""
     from debc_ros.contract import PLANT_STATUS_LABELS, PlantState
     node = ControllerNode(context=context)
     sent = []
@@ -368,10 +368,14 @@ def test_realtime_controller_withholds_a_command_past_the_plants_deadline(contex
         x = (0.1, 0.0, 1.0, 0.0)
         # 3 periods old: its deadline (stamp + 1.9 periods) has passed.
         node._on_state(conv.joint_state_cdr(now - 3 * period, x, (0.0, 0.0)))
-        assert sent == [] and node._counts['withheld'] == 1 and node._samples == 1
+        assert sent == [] and node._counts['withheld'] == 1 and node._samples == 0
+        assert node.law is None   # not even started: the first law step is a state in time
+        # A reference arriving again does not make it answered (or counted) twice.
+        node._on_reference(conv.reference_window_msg([(0.4971, ref(0.4971))]))
+        assert sent == [] and node._counts['withheld'] == 1
         # Its successor, stamped 1 s ahead, is in time.
         node._on_state(conv.joint_state_cdr(now + 1000 * period, x, (0.0, 0.0)))
-        assert len(sent) == 1 and node._counts['withheld'] == 1 and node._samples == 2
+        assert len(sent) == 1 and node._counts['withheld'] == 1 and node._samples == 1
         # A plant that does not say when it stops waiting gets every command.
         del status['latch_delay']
         labels = tuple(status)

@@ -128,10 +128,8 @@ class StealSampler(threading.Thread):
         return np.interp(times, t, [sample[1][cpu] for sample in self.samples])
 
 
-def steal_report(sampler: StealSampler, bag: Path, window: float) -> dict:
+def steal_report(sampler: StealSampler, status, window: float) -> dict:
     """Each CPU's steal share over the window, and how held commands follow the loop's CPU's."""
-    from debc_ros.bag import read_run
-    status = read_run(bag).status
     end = status.t[-1]
     start = end - window
     cpus = sorted(sampler.samples[0][1])
@@ -146,10 +144,8 @@ def steal_report(sampler: StealSampler, bag: Path, window: float) -> dict:
     return {'steal_share': share, 'held_steal_correlation': correlation}
 
 
-def counters(bag: Path, window: float) -> dict:
-    """Plant and controller counters over the last window s of the run, from the bag."""
-    from debc_ros.bag import read_run
-    run = read_run(bag, required=('/controller/telemetry',))
+def counters(run, window: float) -> dict:
+    """Plant and controller counters over the last window s of the run, from its bag."""
     status, stats = run.status, run.loop_stats
     times = status.t
     first = max(0, int((times >= times[-1] - window).argmax()) - 1)
@@ -218,8 +214,10 @@ def one_run(directory: Path, scripts: Path, args: argparse.Namespace) -> dict:
         outside = watcher.communicate(timeout=60)[0].strip()
     result = {'cpu_cores': cpu, 'exit_codes': codes,
               'watcher_states': int(outside) if outside.isdigit() else None}
-    result.update(counters(bag, args.window))
-    result.update(steal_report(sampler, bag, args.window))
+    from debc_ros.bag import read_run
+    run = read_run(bag, required=('/controller/telemetry',))
+    result.update(counters(run, args.window))
+    result.update(steal_report(sampler, run.status, args.window))
     result.update(tracking(bag))
     return result
 

@@ -137,8 +137,11 @@ def test_outage_scenario_brakes_recovers_and_reports_reacquisition(tmp_path: Pat
                                     '2:3', timeout=300))
     (run,) = json.loads((report.parent / 'metrics.json').read_text())['runs']
     note = run['note']
+    run_dir = (report.parent / run['bag']).parent
+    logs = '\n'.join(f'--- {log.name}\n{log.read_text()[-1500:]}'
+                     for log in sorted(run_dir.glob('*.log')))
     assert 'controller killed at t = ' in note and 'braked, restarted at t = ' in note, note
-    assert 're-acquired at t = ' in note, note
+    assert 're-acquired at t = ' in note, f'{note}\n{logs}'
     status = read_run(report.parent / run['bag']).status
     state, time_, braking = (status.column(k) for k in ('state', 'time', 'braking'))
     killed = float(note.split('killed at t = ')[1].split(' s')[0])

@@ -24,7 +24,8 @@ parameter, or one of its ``EXPECTED_ERRORS`` such as an unreadable bag) exits wi
 one line on stderr.
 
 Before rclpy.init, Fast DDS is pointed at this package's profile (fastdds.xml: a shared-memory
-health check of 30 ms instead of 1000) unless the user gave one or discovery is localhost only.
+health check of 30 ms instead of 1000, and faster discovery of a node that starts late) unless
+the user gave one; under localhost-only discovery without its transports, which rmw sets.
 
 Tools with a command line of their own (recorder, replay) pass ``cli``: it turns their
 arguments into parameter overrides, so every value still goes through the node's schema.
@@ -33,11 +34,13 @@ arguments into parameter overrides, so every value still goes through the node's
 from __future__ import annotations
 
 import gc
+import hashlib
 import os
 from pathlib import Path
 import signal
 import struct
 import sys
+import tempfile
 import time
 from typing import Any, Callable, Sequence
 
@@ -51,17 +54,19 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 __all__ = ['SetupNode', 'CPU_DMA_LATENCY', 'EXIT_BAD_PARAMETER', 'FASTDDS_PROFILE', 'StopFlag',
-           'aligned_start_ns', 'default_dds_profile', 'hold_wakeup_latency', 'make_executor',
-           'run', 'set_cpu_affinity', 'set_realtime_priority', 'spin', 'split_ros_args',
-           'wall_clock', 'wants_help']
+           'aligned_start_ns', 'dds_profile_text', 'default_dds_profile', 'hold_wakeup_latency',
+           'make_executor', 'run', 'set_cpu_affinity', 'set_realtime_priority', 'spin',
+           'split_ros_args', 'wall_clock', 'wants_help']
 
 EXIT_BAD_PARAMETER = 2
 # aligned_start_ns spins this last stretch (ns) instead of sleeping.
 _SPIN_NS = 300_000
 # Upper bound (s) of one EventsExecutor wait, so that shutdown is noticed.
 SPIN_TIMEOUT = 0.1
-# Fast DDS's defaults with a short shared-memory health check (the file says why).
+# Fast DDS's defaults with a short shared-memory health check and faster discovery (the file
+# says why).
 FASTDDS_PROFILE = Path(__file__).with_name('fastdds.xml')
+_FASTDDS_NS = 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'
 # Where Fast DDS 2.14 (Jazzy) looks for a profile; a user's choice is never overridden.
 _PROFILE_VARIABLES = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
 _PROFILE_IN_CWD = 'DEFAULT_FASTRTPS_PROFILES.xml'
@@ -249,25 +254,68 @@ def aligned_start_ns(period_ns: int, phase_ns: int = 0) -> int:
             return target
 
 
-def default_dds_profile(environ: dict | None = None) -> str | None:
+def dds_profile_text(localhost: bool, udp_inbound: bool) -> str:
     """
-    Point Fast DDS at FASTDDS_PROFILE unless a profile is already given; return the path set.
+    Give FASTDDS_PROFILE as a node loads it.
+
+    localhost: without its transports, since rmw adds its own shared-memory and UDP transports
+    under localhost-only discovery and two shared-memory transports in one process fight over
+    the same ports ("Failed init_port ... open_and_lock_file failed"). udp_inbound: the
+    participant takes user data on UDP only (it still sends over shared memory). Others keep
+    the shared-memory port of a process that dies without closing it mapped until its lease
+    ends (20 s), and one started in its place reuses the port's name: its states and
+    references would go to the dead one's port meanwhile (docs/nodes.md, "A restarted node").
+    """
+    import xml.etree.ElementTree as ET
+    ET.register_namespace('', _FASTDDS_NS)
+    ns = {'p': _FASTDDS_NS}
+    root = ET.parse(FASTDDS_PROFILE).getroot()
+    root.insert(0, ET.Comment(f' {FASTDDS_PROFILE} as debc_ros loads it (localhost {localhost}, '
+                              f'UDP inbound {udp_inbound}): runtime.dds_profile_text '))
+    rtps = root.find('p:participant/p:rtps', ns)
+    if localhost:
+        root.remove(root.find('p:transport_descriptors', ns))
+        for tag in ('userTransports', 'useBuiltinTransports'):
+            rtps.remove(rtps.find(f'p:{tag}', ns))
+    if udp_inbound:
+        locators = ET.Element(f'{{{_FASTDDS_NS}}}defaultUnicastLocatorList')
+        udp = ET.SubElement(ET.SubElement(locators, f'{{{_FASTDDS_NS}}}locator'),
+                            f'{{{_FASTDDS_NS}}}udpv4')
+        if localhost:
+            ET.SubElement(udp, f'{{{_FASTDDS_NS}}}address').text = '127.0.0.1'
+        rtps.insert(0, locators)
+    return ET.tostring(root, encoding='unicode', xml_declaration=True)
+
+
+def default_dds_profile(environ: dict | None = None, udp_inbound: bool = False) -> str | None:
+    """
+    Point Fast DDS at this package's profile unless one is already given; return the path set.
 
     Called before rclpy.init, when Fast DDS reads its profiles. Nothing changes under another
-    RMW, with either profile variable set (to anything), with a DEFAULT_FASTRTPS_PROFILES.xml in
-    the working directory, which Fast DDS would load by itself, or with discovery limited to
-    localhost: rmw then adds a shared-memory transport of its own after the profile's, and two
-    of them fight over the same ports ("Failed init_port ... open_and_lock_file failed").
+    RMW, with either profile variable set (to anything), or with a DEFAULT_FASTRTPS_PROFILES.xml
+    in the working directory, which Fast DDS would load by itself. FASTDDS_PROFILE itself for a
+    node of the default discovery range that takes user data over shared memory; otherwise
+    dds_profile_text, written once per content to a file in the temporary directory.
     """
     environ = os.environ if environ is None else environ
     if not (environ.get('RMW_IMPLEMENTATION') or 'rmw_fastrtps_cpp').startswith('rmw_fastrtps'):
         return None
-    if environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '').upper() == 'LOCALHOST' or \
-            environ.get('ROS_LOCALHOST_ONLY') == '1':
-        return None
     if any(name in environ for name in _PROFILE_VARIABLES) or Path(_PROFILE_IN_CWD).exists():
         return None
-    environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(FASTDDS_PROFILE)
+    localhost = environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '').upper() == 'LOCALHOST' or \
+        environ.get('ROS_LOCALHOST_ONLY') == '1'
+    path = FASTDDS_PROFILE
+    if localhost or udp_inbound:
+        text = dds_profile_text(localhost, udp_inbound)
+        digest = hashlib.sha256(text.encode()).hexdigest()[:16]
+        path = Path(tempfile.gettempdir()) / f'debc_ros-{os.getuid()}' / f'fastdds-{digest}.xml'
+        if not path.exists():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            # Written whole, then renamed: a node starting at the same time reads all or none.
+            part = path.with_name(f'{path.name}.{os.getpid()}')
+            part.write_text(text)
+            os.replace(part, path)
+    environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(path)
     return environ['FASTRTPS_DEFAULT_PROFILES_FILE']
 
 
@@ -324,7 +372,7 @@ def run(node_class: Callable[..., SetupNode], help_text: str,
             return 0
         ros_args = None if args is None else list(args)
     expected = getattr(node_class, 'EXPECTED_ERRORS', ())
-    default_dds_profile()
+    default_dds_profile(udp_inbound=getattr(node_class, 'UDP_INBOUND', False))
     rclpy.init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)
     stop = StopFlag()
     stop.install()

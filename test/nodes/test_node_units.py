@@ -21,6 +21,7 @@ spun, so these run in a fraction of a second.
 
 import math
 import os
+from pathlib import Path
 import struct
 import time
 
@@ -146,8 +147,8 @@ def test_aligned_start_gives_up_an_instant_it_missed(monkeypatch, overshoot, ins
     ({'FASTDDS_DEFAULT_PROFILES_FILE': '/etc/mine.xml'}, False),
     ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}, True),
     ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF'}, True),
-    ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}, False),
-    ({'ROS_LOCALHOST_ONLY': '1'}, False),
+    ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}, True),
+    ({'ROS_LOCALHOST_ONLY': '1'}, True),
 ])
 def test_the_fast_dds_profile_is_a_default_only(environ, expected, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -155,8 +156,13 @@ def test_the_fast_dds_profile_is_a_default_only(environ, expected, tmp_path, mon
     path = runtime.default_dds_profile(given)
     assert (path is not None) is expected
     if expected:
-        assert given == {**environ, 'FASTRTPS_DEFAULT_PROFILES_FILE': str(runtime.FASTDDS_PROFILE)}
-        assert runtime.FASTDDS_PROFILE.is_file()
+        assert given == {**environ, 'FASTRTPS_DEFAULT_PROFILES_FILE': path}
+        localhost = environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') == 'LOCALHOST' or \
+            environ.get('ROS_LOCALHOST_ONLY') == '1'
+        if localhost:
+            assert Path(path).read_text() == runtime.dds_profile_text(True, False)
+        else:
+            assert path == str(runtime.FASTDDS_PROFILE)
     else:
         assert given == environ
     # A profile in the working directory is Fast DDS's own default: it is left to apply.
@@ -164,23 +170,72 @@ def test_the_fast_dds_profile_is_a_default_only(environ, expected, tmp_path, mon
     assert runtime.default_dds_profile({}) is None
 
 
-def test_the_fast_dds_profile_shortens_the_shared_memory_health_check():
+_NS = {'p': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
+
+
+def _seconds(element) -> float:
+    return int(element.findtext('p:sec', namespaces=_NS)) + \
+        int(element.findtext('p:nanosec', namespaces=_NS)) / 1e9
+
+
+def test_the_fast_dds_profile_shortens_the_shared_memory_health_check_and_discovery():
     # healthy_check_timeout_ms is what eProsima/Fast-DDS#6535 waits a third of; Fast DDS uses
     # it only for user transports, so the built-in ones must be off.
     import xml.etree.ElementTree as ET
-    ns = {'p': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
     root = ET.parse(runtime.FASTDDS_PROFILE).getroot()
-    (shm,) = [d for d in root.iterfind('p:transport_descriptors/p:transport_descriptor', ns)
-              if d.findtext('p:type', namespaces=ns) == 'SHM']
-    assert int(shm.findtext('p:healthy_check_timeout_ms', namespaces=ns)) == 30
-    (participant,) = root.iterfind('p:participant', ns)
+    (shm,) = [d for d in root.iterfind('p:transport_descriptors/p:transport_descriptor', _NS)
+              if d.findtext('p:type', namespaces=_NS) == 'SHM']
+    assert int(shm.findtext('p:healthy_check_timeout_ms', namespaces=_NS)) == 30
+    (participant,) = root.iterfind('p:participant', _NS)
     assert participant.get('is_default_profile') == 'true'
-    rtps = participant.find('p:rtps', ns)
-    assert rtps.findtext('p:useBuiltinTransports', namespaces=ns) == 'false'
-    used = [t.text for t in rtps.iterfind('p:userTransports/p:transport_id', ns)]
-    declared = [d.findtext('p:transport_id', namespaces=ns)
-                for d in root.iterfind('p:transport_descriptors/p:transport_descriptor', ns)]
+    rtps = participant.find('p:rtps', _NS)
+    assert rtps.findtext('p:useBuiltinTransports', namespaces=_NS) == 'false'
+    used = [t.text for t in rtps.iterfind('p:userTransports/p:transport_id', _NS)]
+    declared = [d.findtext('p:transport_id', namespaces=_NS)
+                for d in root.iterfind('p:transport_descriptors/p:transport_descriptor', _NS)]
     assert used == declared and len(declared) == 2
+    # A node that starts late is announced every 1 s (Fast DDS: 3 s) and ten times at 100 ms,
+    # and a reliable writer's heartbeat, which a new reader waits for, comes every 100 ms.
+    discovery = rtps.find('p:builtin/p:discovery_config', _NS)
+    assert _seconds(discovery.find('p:leaseAnnouncement', _NS)) == 1.0
+    initial = discovery.find('p:initialAnnouncements', _NS)
+    assert int(initial.findtext('p:count', namespaces=_NS)) == 10
+    assert _seconds(initial.find('p:period', _NS)) == 0.1
+    (writer,) = root.iterfind('p:data_writer', _NS)
+    assert writer.get('is_default_profile') == 'true'
+    assert _seconds(writer.find('p:times/p:heartbeatPeriod', _NS)) == 0.1
+
+
+@pytest.mark.parametrize('localhost', [False, True])
+@pytest.mark.parametrize('udp_inbound', [False, True])
+def test_the_profile_a_node_loads_drops_the_transports_under_localhost(localhost, udp_inbound):
+    import xml.etree.ElementTree as ET
+    whole = ET.parse(runtime.FASTDDS_PROFILE).getroot()
+    root = ET.fromstring(runtime.dds_profile_text(localhost, udp_inbound))
+    rtps = root.find('p:participant/p:rtps', _NS)
+    transports = [root.find('p:transport_descriptors', _NS), rtps.find('p:userTransports', _NS),
+                  rtps.find('p:useBuiltinTransports', _NS)]
+    assert all((t is None) == localhost for t in transports)
+    locators = rtps.findall('p:defaultUnicastLocatorList/p:locator/*', _NS)
+    if udp_inbound:
+        # UDP only, and on localhost only there (rmw's UDP transport listens on every interface)
+        assert [(e.tag.split('}')[1], e.findtext('p:address', namespaces=_NS))
+                for e in locators] == [('udpv4', '127.0.0.1' if localhost else None)]
+    else:
+        assert locators == []
+    # Everything else is the file's: discovery and the writers' heartbeat.
+    for path in ('p:participant/p:rtps/p:builtin', 'p:data_writer'):
+        assert ET.tostring(root.find(path, _NS)) == ET.tostring(whole.find(path, _NS))
+
+
+def test_a_generated_profile_is_written_once_and_the_controller_asks_for_udp_inbound():
+    assert ControllerNode.UDP_INBOUND is True
+    assert getattr(PlantSimulator, 'UDP_INBOUND', False) is False
+    first, second = {}, {}
+    path = runtime.default_dds_profile(first, udp_inbound=True)
+    assert runtime.default_dds_profile(second, udp_inbound=True) == path
+    assert Path(path).read_text() == runtime.dds_profile_text(False, True)
+    assert not list(Path(path).parent.glob(f'{Path(path).name}.*'))   # no partial file left
 
 
 def test_a_wake_up_latency_request_is_the_value_written_and_lasts_while_open(tmp_path):

@@ -257,3 +257,20 @@ def test_a_node_loads_the_fast_dds_profile_unless_the_user_gives_one(nodes, tmp_
                            f'the shared-memory ports of {process.module}')
     assert set(ours.shm_health_checks().values()) == {30}, ours.log()
     assert set(theirs.shm_health_checks().values()) == {1000}, theirs.log()
+
+
+def test_the_controller_takes_user_data_on_udp_only(nodes):
+    # A controller started in place of a killed one reuses its shared-memory port's name, which
+    # the others keep mapped until the dead one's lease ends: the new one would hear no state
+    # for up to 20 s (docs/nodes.md, "A restarted node"). So the controller listens on UDP
+    # only, and the plant, whose states go out on shared memory, still on both.
+    alone = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF', 'FASTRTPS_DEFAULT_PROFILES_FILE': None,
+             'ROS_DOMAIN_ID': str(_domain_without_ports())}
+    plant = nodes('plant_simulator', env_changes=alone)
+    controller = nodes('controller', env_changes=alone)
+    harness.wait_until(lambda: len(plant.shm_health_checks()) >= 1, 30.0,
+                       'the shared-memory ports of the plant')
+    # The participant exists before the node logs its first line.
+    harness.wait_until(lambda: ' Hz, ' in controller.log(), 30.0, 'the controller to start')
+    assert controller.shm_health_checks() == {}, controller.log()
+    assert set(plant.shm_health_checks().values()) == {30}, plant.log()

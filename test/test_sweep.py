@@ -179,9 +179,12 @@ def test_sigint_keeps_the_finished_part_marked_partial(tmp_path):
         'controllers': ['debc'], 'duration': 5.0, 'samples': 12000, 'chunk_size': 200,
         'plant': {'alpha_m': [0.3, 1.2]}})
     out = tmp_path / 'out'
+    # As from a terminal: a suite started in the background of a shell inherits SIGINT ignored,
+    # and Python then leaves it ignored.
     proc = subprocess.Popen([sys.executable, '-m', 'debc_ros.sweep', str(spec), '--output',
                              str(out), '--workers', '2'], stderr=subprocess.PIPE, text=True,
-                            env=_env(), cwd=ROOT)
+                            env=_env(), cwd=ROOT,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         for line in proc.stderr:  # not a terminal: one progress line per tenth
             match = re.search(r'\] (\d+)/12000 runs', line)

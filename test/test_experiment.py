@@ -150,7 +150,7 @@ def test_outage_scenario_brakes_recovers_and_reports_reacquisition(tmp_path: Pat
     timeout = state == contract.PlantState.COMMAND_TIMEOUT
     assert timeout.any() and np.all(braking[timeout] == 1.0)
     # The watchdog trips 0.1 s after the last command and holds until commands return.
-    assert killed < time_[timeout].min() <= killed + 0.2
+    assert killed < time_[timeout].min() <= killed + 0.2, logs
     assert time_[timeout].max() <= resumed
     assert np.all(state[time_ > resumed] == contract.PlantState.RUNNING)
     assert resumed < back < 14.0

@@ -309,12 +309,15 @@ def default_dds_profile(environ: dict | None = None, udp_inbound: bool = False) 
         text = dds_profile_text(localhost, udp_inbound)
         digest = hashlib.sha256(text.encode()).hexdigest()[:16]
         path = Path(tempfile.gettempdir()) / f'debc_ros-{os.getuid()}' / f'fastdds-{digest}.xml'
-        if not path.exists():
-            path.parent.mkdir(parents=True, exist_ok=True)
-            # Written whole, then renamed: a node starting at the same time reads all or none.
-            part = path.with_name(f'{path.name}.{os.getpid()}')
-            part.write_text(text)
-            os.replace(part, path)
+        try:
+            if not path.exists():
+                path.parent.mkdir(parents=True, exist_ok=True)
+                # Written whole, then renamed: a node starting at the same time reads all or none.
+                part = path.with_name(f'{path.name}.{os.getpid()}')
+                part.write_text(text)
+                os.replace(part, path)
+        except OSError:
+            return None     # no writable temporary directory: Fast DDS's own defaults
     environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(path)
     return environ['FASTRTPS_DEFAULT_PROFILES_FILE']
 

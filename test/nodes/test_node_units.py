@@ -238,6 +238,17 @@ def test_a_generated_profile_is_written_once_and_the_controller_asks_for_udp_inb
     assert not list(Path(path).parent.glob(f'{Path(path).name}.*'))   # no partial file left
 
 
+def test_without_a_writable_temporary_directory_fast_dds_keeps_its_defaults(tmp_path,
+                                                                            monkeypatch):
+    import tempfile
+    blocker = tmp_path / 'not_a_directory'
+    blocker.write_text('')
+    monkeypatch.setattr(tempfile, 'tempdir', str(blocker))
+    given = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    assert runtime.default_dds_profile(given, udp_inbound=True) is None
+    assert given == {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+
+
 def test_a_wake_up_latency_request_is_the_value_written_and_lasts_while_open(tmp_path):
     # The kernel reads one native 32-bit integer (us) per open file of /dev/cpu_dma_latency.
     device = tmp_path / 'cpu_dma_latency'

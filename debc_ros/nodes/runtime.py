@@ -270,8 +270,9 @@ def dds_profile_text(localhost: bool, udp_inbound: bool) -> str:
     ET.register_namespace('', _FASTDDS_NS)
     ns = {'p': _FASTDDS_NS}
     root = ET.parse(FASTDDS_PROFILE).getroot()
-    root.insert(0, ET.Comment(f' {FASTDDS_PROFILE} as debc_ros loads it (localhost {localhost}, '
-                              f'UDP inbound {udp_inbound}): runtime.dds_profile_text '))
+    root.insert(0, ET.Comment(f' {FASTDDS_PROFILE.name} as debc_ros loads it (localhost '
+                              f'{localhost}, UDP inbound {udp_inbound}): '
+                              'runtime.dds_profile_text '))
     rtps = root.find('p:participant/p:rtps', ns)
     if localhost:
         root.remove(root.find('p:transport_descriptors', ns))

@@ -137,34 +137,34 @@ def test_aligned_start_gives_up_an_instant_it_missed(monkeypatch, overshoot, ins
     assert all(s > 0 for s in clock.sleeps)
 
 
+# expected: None (Fast DDS left alone), 'file' (FASTDDS_PROFILE itself) or 'localhost' (the
+# file without its transports).
 @pytest.mark.parametrize('environ, expected', [
-    ({}, True),
-    ({'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp'}, True),
-    ({'RMW_IMPLEMENTATION': ''}, True),
-    ({'RMW_IMPLEMENTATION': 'rmw_fastrtps_dynamic_cpp'}, True),
-    ({'RMW_IMPLEMENTATION': 'rmw_cyclonedds_cpp'}, False),
-    ({'FASTRTPS_DEFAULT_PROFILES_FILE': '/etc/mine.xml'}, False),
-    ({'FASTDDS_DEFAULT_PROFILES_FILE': '/etc/mine.xml'}, False),
-    ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}, True),
-    ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF'}, True),
-    ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}, True),
-    ({'ROS_LOCALHOST_ONLY': '1'}, True),
+    ({}, 'file'),
+    ({'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp'}, 'file'),
+    ({'RMW_IMPLEMENTATION': ''}, 'file'),
+    ({'RMW_IMPLEMENTATION': 'rmw_fastrtps_dynamic_cpp'}, 'file'),
+    ({'RMW_IMPLEMENTATION': 'rmw_cyclonedds_cpp'}, None),
+    ({'FASTRTPS_DEFAULT_PROFILES_FILE': '/etc/mine.xml'}, None),
+    ({'FASTDDS_DEFAULT_PROFILES_FILE': '/etc/mine.xml'}, None),
+    ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}, 'file'),
+    ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF'}, 'file'),
+    ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}, 'localhost'),
+    ({'ROS_LOCALHOST_ONLY': '1'}, 'localhost'),
 ])
 def test_the_fast_dds_profile_is_a_default_only(environ, expected, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     given = dict(environ)
     path = runtime.default_dds_profile(given)
-    assert (path is not None) is expected
-    if expected:
-        assert given == {**environ, 'FASTRTPS_DEFAULT_PROFILES_FILE': path}
-        localhost = environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') == 'LOCALHOST' or \
-            environ.get('ROS_LOCALHOST_ONLY') == '1'
-        if localhost:
-            assert Path(path).read_text() == runtime.dds_profile_text(True, False)
-        else:
-            assert path == str(runtime.FASTDDS_PROFILE)
-    else:
+    assert (path is not None) is (expected is not None)
+    if expected is None:
         assert given == environ
+    else:
+        assert given == {**environ, 'FASTRTPS_DEFAULT_PROFILES_FILE': path}
+    if expected == 'file':
+        assert path == str(runtime.FASTDDS_PROFILE)
+    elif expected == 'localhost':
+        assert Path(path).read_text() == runtime.dds_profile_text(True, False)
     # A profile in the working directory is Fast DDS's own default: it is left to apply.
     (tmp_path / 'DEFAULT_FASTRTPS_PROFILES.xml').write_text('<profiles/>')
     assert runtime.default_dds_profile({}) is None

@@ -166,9 +166,26 @@ class NodeProcess:
         for lock in Path('/dev/shm').glob('fastrtps_port*_el'):
             port = int(lock.name[len('fastrtps_port'):-len('_el')])
             segment = lock.with_name(f'fastrtps_port{port}')
-            if lock.stat().st_ino in locked and segment.stat().st_ctime >= self.started:
-                found[port] = _port_health_check(segment, port)
+            try:    # another process may remove its port meanwhile
+                if lock.stat().st_ino in locked and segment.stat().st_ctime >= self.started:
+                    found[port] = _port_health_check(segment, port)
+            except FileNotFoundError:
+                continue
         return found
+
+    def created_shm_health_checks(self, timeout: float = 30.0) -> dict[int, int | None]:
+        """
+        Wait for shm_health_checks to name a port, and for every port's node to be written.
+
+        A port's segment and lock exist a moment before its node holds a listener; read then,
+        the port gives None. After timeout s, what is there (for the caller's assertion to show).
+        """
+        deadline = time.monotonic() + timeout
+        while True:
+            checks = self.shm_health_checks()
+            if (checks and None not in checks.values()) or time.monotonic() > deadline:
+                return checks
+            time.sleep(0.005)
 
     def close(self) -> None:
         if self.popen.poll() is None:

@@ -252,11 +252,8 @@ def test_a_node_loads_the_fast_dds_profile_unless_the_user_gives_one(nodes, tmp_
     ours = nodes('plant_simulator', env_changes=alone)
     theirs = nodes('plant_simulator', ros_args=('-r', '__node:=plant_with_own_profile'),
                    env_changes={**alone, 'FASTRTPS_DEFAULT_PROFILES_FILE': str(mine)})
-    for process in (ours, theirs):
-        harness.wait_until(lambda p=process: len(p.shm_health_checks()) >= 1, 30.0,
-                           f'the shared-memory ports of {process.module}')
-    assert set(ours.shm_health_checks().values()) == {30}, ours.log()
-    assert set(theirs.shm_health_checks().values()) == {1000}, theirs.log()
+    assert set(ours.created_shm_health_checks().values()) == {30}, ours.log()
+    assert set(theirs.created_shm_health_checks().values()) == {1000}, theirs.log()
 
 
 def test_the_controller_takes_user_data_on_udp_only(nodes):
@@ -268,9 +265,8 @@ def test_the_controller_takes_user_data_on_udp_only(nodes):
              'ROS_DOMAIN_ID': str(_domain_without_ports())}
     plant = nodes('plant_simulator', env_changes=alone)
     controller = nodes('controller', env_changes=alone)
-    harness.wait_until(lambda: len(plant.shm_health_checks()) >= 1, 30.0,
-                       'the shared-memory ports of the plant')
+    plant_checks = plant.created_shm_health_checks()
     # The participant exists before the node logs its first line.
     harness.wait_until(lambda: ' Hz, ' in controller.log(), 30.0, 'the controller to start')
     assert controller.shm_health_checks() == {}, controller.log()
-    assert set(plant.shm_health_checks().values()) == {30}, plant.log()
+    assert set(plant_checks.values()) == {30}, plant.log()

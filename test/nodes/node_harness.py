@@ -139,6 +139,11 @@ class NodeProcess:
         self._log.flush()
         return self.log_path.read_text(errors='replace')
 
+    def logged_at(self, text: str) -> list[float]:
+        """Give the times (s since the epoch, the node's clock) of its log lines holding text."""
+        return [float(line.split('] [', 2)[1]) for line in self.log().splitlines()
+                if text in line and line.startswith('[') and line.count('] [') >= 2]
+
     def thread_cpus(self) -> set[frozenset[int]]:
         """Give the CPU sets the threads of the process may run on, from /proc (as taskset)."""
         found = set()

@@ -39,8 +39,11 @@ nodes, probe, wait_until = harness.nodes, harness.probe, harness.wait_until
 pytestmark = pytest.mark.ros
 
 COMMAND_TIMEOUT = 0.1
-# Allowance for scheduling and delivery on a loaded machine, on top of command_timeout.
+# Allowance for the plant's scheduling on a loaded machine, on top of command_timeout.
 DETECTION_SLACK = 0.4
+# Allowance for delivery to the probe, a Python subscriber in the test process that takes the
+# plant's 1 kHz states too: on a loaded machine it has lagged 0.9 s behind the plant's report.
+DELIVERY_SLACK = 2.0
 
 
 def status_of(topic) -> dict:
@@ -78,18 +81,23 @@ def test_watchdog_applies_safe_input_and_bad_commands_are_ignored(nodes, probe):
     assert 'command refused' in plant.log()
 
     # The controller dies: the safe input within command_timeout, reported, still publishing.
-    killed_at = time.monotonic()
+    # The plant's log line times the trip on the wall clock; the probe times the report's arrival.
+    trip = 'no valid command for'
+    killed_wall, killed_at = time.time(), time.monotonic()
     controller.send(signal.SIGKILL)
     controller.wait()
     wait_until(lambda: status_of(status).get('state') == harness.COMMAND_TIMEOUT,
                COMMAND_TIMEOUT + 5.0, 'the command timeout on ~/status')
+    tripped = wait_until(lambda: [t for t in plant.logged_at(trip) if t >= killed_wall], 5.0,
+                         'the trip in the plant log')[0] - killed_wall
     first_safe = next(i for i in range(len(status.received))
                       if status.received[i] >= killed_at
                       and stamped_from_msg(status.messages(i)[0]).as_dict()['state']
                       == harness.COMMAND_TIMEOUT)
-    delay = status.received[first_safe] - killed_at
-    print(f'fault reported {delay:.3f} s after the kill')
-    assert delay <= COMMAND_TIMEOUT + DETECTION_SLACK, f'fault reported {delay:.3f} s after kill'
+    reported = status.received[first_safe] - killed_at
+    print(f'tripped {tripped:.3f} s, reported {reported:.3f} s after the kill')
+    assert tripped <= COMMAND_TIMEOUT + DETECTION_SLACK, f'tripped {tripped:.3f} s after kill'
+    assert reported <= tripped + DELIVERY_SLACK, f'reported {reported:.3f} s after kill'
     count = len(states)
     wait_until(lambda: len(states) > count + 100, 5.0, 'states after the fault')
     recent = states.messages(len(states) - 50)

@@ -70,6 +70,9 @@ _FASTDDS_NS = 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'
 # Where Fast DDS 2.14 (Jazzy) looks for a profile; a user's choice is never overridden.
 _PROFILE_VARIABLES = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
 _PROFILE_IN_CWD = 'DEFAULT_FASTRTPS_PROFILES.xml'
+# Names the profile default_dds_profile chose: inherited by a child process (the experiment's
+# nodes), it is this package's choice, not the user's, and the child makes its own.
+_OWN_PROFILE_VARIABLE = 'DEBC_ROS_FASTDDS_PROFILE'
 # The kernel's PM QoS interface for the CPUs' wake-up latency: a request holds while the file
 # stays open, for every CPU (Documentation/power/pm_qos_interface.rst).
 CPU_DMA_LATENCY = Path('/dev/cpu_dma_latency')
@@ -296,12 +299,16 @@ def default_dds_profile(environ: dict | None = None, udp_inbound: bool = False) 
     RMW, with either profile variable set (to anything), or with a DEFAULT_FASTRTPS_PROFILES.xml
     in the working directory, which Fast DDS would load by itself. FASTDDS_PROFILE itself for a
     node of the default discovery range that takes user data over shared memory; otherwise
-    dds_profile_text, written once per content to a file in the temporary directory.
+    dds_profile_text, written once per content to a file in the temporary directory. A profile
+    this function chose in a parent process is replaced by this process's own.
     """
     environ = os.environ if environ is None else environ
     if not (environ.get('RMW_IMPLEMENTATION') or 'rmw_fastrtps_cpp').startswith('rmw_fastrtps'):
         return None
-    if any(name in environ for name in _PROFILE_VARIABLES) or Path(_PROFILE_IN_CWD).exists():
+    given = {name: environ[name] for name in _PROFILE_VARIABLES if name in environ}
+    if given == {'FASTRTPS_DEFAULT_PROFILES_FILE': environ.get(_OWN_PROFILE_VARIABLE)}:
+        given = {}
+    if given or Path(_PROFILE_IN_CWD).exists():
         return None
     localhost = environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '').upper() == 'LOCALHOST' or \
         environ.get('ROS_LOCALHOST_ONLY') == '1'
@@ -318,8 +325,11 @@ def default_dds_profile(environ: dict | None = None, udp_inbound: bool = False) 
                 part.write_text(text)
                 os.replace(part, path)
         except OSError:
-            return None     # no writable temporary directory: Fast DDS's own defaults
-    environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(path)
+            # No writable temporary directory: Fast DDS's own defaults.
+            for name in ('FASTRTPS_DEFAULT_PROFILES_FILE', _OWN_PROFILE_VARIABLE):
+                environ.pop(name, None)
+            return None
+    environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = environ[_OWN_PROFILE_VARIABLE] = str(path)
     return environ['FASTRTPS_DEFAULT_PROFILES_FILE']
 
 

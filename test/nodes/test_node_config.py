@@ -29,7 +29,7 @@ import types
 
 from debc_ros.core.controllers import make_controller, REGISTRY
 from debc_ros.core.model import ArmParameters
-from debc_ros.nodes import controller, plant_simulator, trajectory_generator
+from debc_ros.nodes import controller, plant_simulator, runtime, trajectory_generator
 from debc_ros.nodes.trajectory_generator import reference_from_values
 import node_harness as harness
 import pytest
@@ -256,13 +256,19 @@ def test_a_node_loads_the_fast_dds_profile_unless_the_user_gives_one(nodes, tmp_
     assert set(theirs.created_shm_health_checks().values()) == {1000}, theirs.log()
 
 
-def test_the_controller_takes_user_data_on_udp_only(nodes):
+@pytest.mark.parametrize('parent', [False, True], ids=['alone', 'child_of_a_debc_ros_process'])
+def test_the_controller_takes_user_data_on_udp_only(nodes, parent):
     # A controller started in place of a killed one reuses its shared-memory port's name, which
     # the others keep mapped until the dead one's lease ends: the new one would hear no state
     # for up to 20 s (docs/nodes.md, "A restarted node"). So the controller listens on UDP
-    # only, and the plant, whose states go out on shared memory, still on both.
+    # only, and the plant, whose states go out on shared memory, still on both. Also when
+    # started by a process that chose its own profile first (the experiment's monitor).
     alone = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF', 'FASTRTPS_DEFAULT_PROFILES_FILE': None,
-             'ROS_DOMAIN_ID': str(_domain_without_ports())}
+             'DEBC_ROS_FASTDDS_PROFILE': None, 'ROS_DOMAIN_ID': str(_domain_without_ports())}
+    if parent:
+        chosen = {name: value for name, value in alone.items() if value is not None}
+        runtime.default_dds_profile(chosen)
+        alone.update(chosen)
     plant = nodes('plant_simulator', env_changes=alone)
     controller = nodes('controller', env_changes=alone)
     plant_checks = plant.created_shm_health_checks()

@@ -147,6 +147,11 @@ def test_aligned_start_gives_up_an_instant_it_missed(monkeypatch, overshoot, ins
     ({'RMW_IMPLEMENTATION': 'rmw_cyclonedds_cpp'}, None),
     ({'FASTRTPS_DEFAULT_PROFILES_FILE': '/etc/mine.xml'}, None),
     ({'FASTDDS_DEFAULT_PROFILES_FILE': '/etc/mine.xml'}, None),
+    # The user's file, though a debc_ros parent had chosen another.
+    ({'FASTRTPS_DEFAULT_PROFILES_FILE': '/etc/mine.xml', 'DEBC_ROS_FASTDDS_PROFILE': '/tmp/x.xml'},
+     None),
+    ({'FASTDDS_DEFAULT_PROFILES_FILE': '/etc/mine.xml', 'FASTRTPS_DEFAULT_PROFILES_FILE': '/a.xml',
+      'DEBC_ROS_FASTDDS_PROFILE': '/a.xml'}, None),
     ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}, 'file'),
     ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF'}, 'file'),
     ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}, 'localhost'),
@@ -160,7 +165,8 @@ def test_the_fast_dds_profile_is_a_default_only(environ, expected, tmp_path, mon
     if expected is None:
         assert given == environ
     else:
-        assert given == {**environ, 'FASTRTPS_DEFAULT_PROFILES_FILE': path}
+        assert given == {**environ, 'FASTRTPS_DEFAULT_PROFILES_FILE': path,
+                         'DEBC_ROS_FASTDDS_PROFILE': path}
     if expected == 'file':
         assert path == str(runtime.FASTDDS_PROFILE)
     elif expected == 'localhost':
@@ -238,6 +244,21 @@ def test_a_generated_profile_is_written_once_and_the_controller_asks_for_udp_inb
     assert not list(Path(path).parent.glob(f'{Path(path).name}.*'))   # no partial file left
 
 
+@pytest.mark.parametrize('localhost', [False, True])
+def test_a_child_of_a_debc_ros_process_loads_its_own_variant(localhost):
+    # The experiment's monitor chooses its profile, then starts the nodes with its environment:
+    # the controller must still take user data on UDP.
+    parent = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'} if localhost else {}
+    runtime.default_dds_profile(parent)
+    child = dict(parent)
+    path = runtime.default_dds_profile(child, udp_inbound=True)
+    assert path != parent['FASTRTPS_DEFAULT_PROFILES_FILE']
+    assert Path(path).read_text() == runtime.dds_profile_text(localhost, True)
+    assert child['DEBC_ROS_FASTDDS_PROFILE'] == path
+    grandchild = dict(child)
+    assert runtime.default_dds_profile(grandchild) == parent['FASTRTPS_DEFAULT_PROFILES_FILE']
+
+
 def test_without_a_writable_temporary_directory_fast_dds_keeps_its_defaults(tmp_path,
                                                                             monkeypatch):
     import tempfile
@@ -245,6 +266,11 @@ def test_without_a_writable_temporary_directory_fast_dds_keeps_its_defaults(tmp_
     blocker.write_text('')
     monkeypatch.setattr(tempfile, 'tempdir', str(blocker))
     given = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    assert runtime.default_dds_profile(given, udp_inbound=True) is None
+    assert given == {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    # Nor a parent's choice, which was not made for this process.
+    given = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'FASTRTPS_DEFAULT_PROFILES_FILE': '/a',
+             'DEBC_ROS_FASTDDS_PROFILE': '/a'}
     assert runtime.default_dds_profile(given, udp_inbound=True) is None
     assert given == {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
 

@@ -160,24 +160,28 @@ class Monitor:
 
     def __init__(self) -> None:
         import rclpy
-        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.experimental import EventsExecutor
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64MultiArray
 
+        from debc_ros.nodes.conversions import header_stamp_ns
         from debc_ros.nodes.runtime import default_dds_profile
 
         self._rclpy = rclpy
+        self._stamp_ns = header_stamp_ns
         self.context = rclpy.Context()
         default_dds_profile()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node('_experiment_monitor', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        # Every state passes through here (1 kHz, or several times that in lockstep), on the
+        # loop's two cores: the stamp is read from the wire bytes, dispatched from C++.
+        self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.latest_stamp = -1.0
         self.origin = float('nan')
-        self.samples = 0
         self.plant_state = None
-        self.node.create_subscription(JointState, contract.JOINT_STATES, self._on_state, 100)
+        self.node.create_subscription(JointState, contract.JOINT_STATES, self._on_state, 100,
+                                      raw=True)
         self.node.create_subscription(Float64MultiArray, contract.PLANT_STATUS,
                                       self._on_status, 10)
         self.recorded = -1
@@ -188,9 +192,11 @@ class Monitor:
         self.node.create_subscription(Float64MultiArray, contract.RECORDER_STATUS,
                                       self._on_recorder, 10)
 
-    def _on_state(self, msg) -> None:
-        self.samples += 1
-        self.latest_stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+    def _on_state(self, data: bytes) -> None:
+        try:
+            self.latest_stamp = self._stamp_ns(data) * 1e-9
+        except ValueError:
+            pass
 
     @staticmethod
     def _values(msg) -> dict[str, float]:
@@ -226,7 +232,7 @@ class Monitor:
         return self.recorded >= 0 and time.monotonic() - self.recorded_changed > seconds
 
     def reset(self) -> None:
-        self.latest_stamp, self.samples, self.plant_state = -1.0, 0, None
+        self.latest_stamp, self.plant_state = -1.0, None
         self.origin = float('nan')
         self.recorded, self.recorded_changed = -1, time.monotonic()
         self.recorder_matched = 0

@@ -38,7 +38,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayou
 __all__ = ['CommandLengthError', 'CommandValueError', 'DEPTH', 'JOINT_NAMES', 'JOINT_STATE_SIZE',
            'command_cdr', 'command_from_cdr', 'joint_state_cdr', 'state_from_cdr',
            'REFERENCE_DIMS', 'StampedArray', 'Window', 'command_from_msg', 'command_msg',
-           'fill_stamped', 'joint_state_msg', 'ns_to_seconds', 'ns_to_time',
+           'fill_stamped', 'header_stamp_ns', 'joint_state_msg', 'ns_to_seconds', 'ns_to_time',
            'reference_from_msg', 'reference_msg', 'reference_rows', 'reference_window_msg',
            'sample_time', 'seconds_to_ns', 'stamped_array_msg', 'stamped_from_msg',
            'state_from_joint_state', 'time_to_ns', 'window_from_msg', 'window_msg']
@@ -378,6 +378,15 @@ def state_from_cdr(data: bytes) -> tuple[int, tuple[float, float, float, float]]
         return sec * _NS + nanosec, x
     from rclpy.serialization import deserialize_message
     return state_from_joint_state(deserialize_message(data, JointState))
+
+
+def header_stamp_ns(data: bytes) -> int:
+    """Stamp (ns) of a message in wire form that begins with a std_msgs/Header; ValueError."""
+    if len(data) < 12 or data[0] != 0 or data[1] not in (0, 1):
+        msg_text = f'not a CDR message with a header: {bytes(data[:12])!r}'
+        raise ValueError(msg_text)
+    sec, nanosec = struct.unpack_from('<iI' if data[1] else '>iI', data, 4)
+    return sec * _NS + nanosec
 
 
 def command_from_cdr(data: bytes) -> tuple[float, float]:

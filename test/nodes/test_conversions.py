@@ -254,3 +254,17 @@ def test_other_wire_layouts_are_deserialized():
     big = b'\x00\x00\x00\x00' + struct.pack('>III4xdd', 0, 0, 2, 5.0, 6.0)
     assert len(big) == len(command)
     assert conv.command_from_cdr(big) == (5.0, 6.0)
+
+
+def test_the_header_stamp_is_read_from_any_stamped_message():
+    stamp = 1_234_567_890_123
+    framed = conv.joint_state_msg(stamp, (3.1, 0.2, 1.05, -0.3), (0.0, 0.0))
+    framed.header.frame_id = 'base_link'
+    for data in (conv.joint_state_cdr(stamp, (1.0, 0.0, 1.0, 0.0), (0.0, 0.0)),
+                 serialize_message(framed), serialize_message(JointState(header=framed.header))):
+        assert conv.header_stamp_ns(data) == stamp
+    big = b'\x00\x00\x00\x00' + struct.pack('>iI', 1234, 567_890_123) + b'\x00' * 8
+    assert conv.header_stamp_ns(big) == stamp
+    for bad in (b'', b'\x00\x01\x00\x00\x01', b'\x00\x07\x00\x00' + bytes(12)):
+        with pytest.raises(ValueError, match='^not a CDR message with a header'):
+            conv.header_stamp_ns(bad)

@@ -307,6 +307,8 @@ def default_dds_profile(environ: dict | None = None, udp_inbound: bool = False) 
         return None
     given = {name: environ[name] for name in _PROFILE_VARIABLES if name in environ}
     if given == {'FASTRTPS_DEFAULT_PROFILES_FILE': environ.get(_OWN_PROFILE_VARIABLE)}:
+        for name in ('FASTRTPS_DEFAULT_PROFILES_FILE', _OWN_PROFILE_VARIABLE):
+            del environ[name]
         given = {}
     if given or Path(_PROFILE_IN_CWD).exists():
         return None
@@ -325,10 +327,7 @@ def default_dds_profile(environ: dict | None = None, udp_inbound: bool = False) 
                 part.write_text(text)
                 os.replace(part, path)
         except OSError:
-            # No writable temporary directory: Fast DDS's own defaults.
-            for name in ('FASTRTPS_DEFAULT_PROFILES_FILE', _OWN_PROFILE_VARIABLE):
-                environ.pop(name, None)
-            return None
+            return None     # no writable temporary directory: Fast DDS's own defaults
     environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = environ[_OWN_PROFILE_VARIABLE] = str(path)
     return environ['FASTRTPS_DEFAULT_PROFILES_FILE']
 

@@ -245,7 +245,7 @@ def test_a_generated_profile_is_written_once_and_the_controller_asks_for_udp_inb
 
 
 @pytest.mark.parametrize('localhost', [False, True])
-def test_a_child_of_a_debc_ros_process_loads_its_own_variant(localhost):
+def test_a_child_of_a_debc_ros_process_loads_its_own_variant(localhost, tmp_path, monkeypatch):
     # The experiment's monitor chooses its profile, then starts the nodes with its environment:
     # the controller must still take user data on UDP.
     parent = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'} if localhost else {}
@@ -257,6 +257,13 @@ def test_a_child_of_a_debc_ros_process_loads_its_own_variant(localhost):
     assert child['DEBC_ROS_FASTDDS_PROFILE'] == path
     grandchild = dict(child)
     assert runtime.default_dds_profile(grandchild) == parent['FASTRTPS_DEFAULT_PROFILES_FILE']
+    # Nor does a child that leaves Fast DDS alone (its own profile in its working directory)
+    # keep the parent's choice.
+    (tmp_path / 'DEFAULT_FASTRTPS_PROFILES.xml').write_text('<profiles/>')
+    monkeypatch.chdir(tmp_path)
+    chosen = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'DEBC_ROS_FASTDDS_PROFILE')
+    assert runtime.default_dds_profile(child) is None
+    assert child == {k: v for k, v in parent.items() if k not in chosen}
 
 
 def test_without_a_writable_temporary_directory_fast_dds_keeps_its_defaults(tmp_path,

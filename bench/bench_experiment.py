@@ -40,7 +40,10 @@ ROOT = Path(__file__).resolve().parents[1]
 def children(pid: int) -> list[int]:
     found = []
     for task in Path(f'/proc/{pid}/task').iterdir():
-        found += [int(c) for c in (task / 'children').read_text().split()]
+        try:    # a thread may end meanwhile
+            found += [int(c) for c in (task / 'children').read_text().split()]
+        except OSError:
+            continue
     return found
 
 
@@ -59,8 +62,8 @@ def one_run(directory: Path, duration: float, controller: str) -> dict:
     command = [sys.executable, '-m', 'debc_ros.experiment', '--realtime', '--duration',
                str(duration), '--controller', controller, '--output', str(out)]
     steal0 = steal_seconds()
-    experiment = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL,
-                                  stderr=open(directory / 'experiment.log', 'w'))
+    with open(directory / 'experiment.log', 'w') as log:
+        experiment = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=log)
     first = last = None
     while experiment.poll() is None:
         try:

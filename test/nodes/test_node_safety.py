@@ -42,7 +42,7 @@ COMMAND_TIMEOUT = 0.1
 # Allowance for the plant's scheduling on a loaded machine, on top of command_timeout.
 DETECTION_SLACK = 0.4
 # Allowance for delivery to the probe, a Python subscriber in the test process that takes the
-# plant's 1 kHz states too: on a loaded machine it has lagged 0.9 s behind the plant's report.
+# plant's 1 kHz states too: on a loaded machine it has lagged about 0.9 s behind the plant.
 DELIVERY_SLACK = 2.0
 
 

@@ -158,6 +158,8 @@ def test_outage_scenario_brakes_recovers_and_reports_reacquisition(tmp_path: Pat
     # A restarted controller's first second may hold one more short trip on a loaded two-core
     # machine (a CI run: 0.23 s, 0.36 s after its first command; a participant joining the loop
     # stalls it, docs/nodes.md "Fast DDS"); it clears, and tracking is re-acquired.
+    later = timeout[time_ >= resumed].astype(int)
+    assert np.count_nonzero(np.diff(later) == 1) <= 1, logs
     assert running[-1] and np.all(running[time_ > back]), logs
     assert resumed < back < 14.0
 

@@ -84,15 +84,12 @@ class Observer:
         while time.monotonic() < end:
             self.executor.spin_once(timeout_sec=0.05)
 
-    def window(self, seconds: float, during=None) -> dict:
-        """Counters and the longest stamp gap over seconds, while during() runs if given."""
+    def window(self, during) -> dict:
+        """Counters and the longest stamp gap while during(self) runs (it spins this node)."""
         before, first = dict(self.status), len(self.stamps)
         steal0 = steal_seconds()
         start = time.monotonic()
-        if during is None:
-            self.spin(seconds)
-        else:
-            during(self)
+        during(self)
         elapsed = time.monotonic() - start
         steal1 = steal_seconds()
         stamps = self.stamps[first:]
@@ -124,8 +121,8 @@ def one_run(directory: Path, joiner: str, joins: int, joiner_env: dict) -> dict:
                                            stderr=subprocess.DEVNULL)
                 obs.spin(2.0)
                 process.wait()
-        baseline = observer.window(2.0 * joins)
-        joined = observer.window(0.0, join)
+        baseline = observer.window(lambda obs: obs.spin(2.0 * joins))
+        joined = observer.window(join)
     finally:
         codes = [p.stop() for p in nodes]
         observer.executor.shutdown()

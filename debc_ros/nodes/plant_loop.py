@@ -28,6 +28,12 @@ drive it with a fake clock. The timing rules are those of docs/nodes.md:
   If it has not arrived, the latch waits: :meth:`PlantLoop.on_command` takes it if it comes
   before t_k + latch_delay; after that, or at the next tick if none came, the previous command
   is held for the period instead.
+
+A tick that comes late (the plant's own process stalled) integrates the periods it missed with
+the input each would have had: the latched command while it is younger than command_timeout at
+the period's start, the timeout action from the first period at which it is older (the trip is
+reported as any other). A command the node hands over before such a tick first brings the plant
+up to that time, so a stall is never integrated open loop on a command that came after it.
 """
 
 from __future__ import annotations
@@ -39,7 +45,7 @@ from debc_ros.core.disturbance import Disturbance
 from debc_ros.core.model import (ArmParameters, check_state, lumped_disturbance,
                                  plant_step, PlantLimits, PlantStateError, UNLIMITED)
 
-__all__ = ['COUNTERS', 'MAX_CATCHUP', 'PlantLoop', 'RESET_GRACE', 'SAFE_INPUT', 'Step',
+__all__ = ['COUNTERS', 'MAX_CATCHUP_SECONDS', 'PlantLoop', 'RESET_GRACE', 'SAFE_INPUT', 'Step',
            'TIMEOUT_ACTIONS', 'Update']
 
 State = tuple[float, float, float, float]
@@ -56,9 +62,10 @@ COUNTERS = ('commands', 'rejected_nonfinite', 'rejected_length', 'watchdog_trips
 # the run before it and may still be on their way. The controller waits as long before it
 # answers x_0 again (docs/nodes.md).
 RESET_GRACE = 0.2
-# Realtime: at most this many missed periods are integrated at one late tick; the rest are
-# dropped (counted as missed_steps) so that a stalled process does not burst for seconds.
-MAX_CATCHUP = 100
+# Realtime: at most this much plant time (s) is integrated at one late tick; older periods are
+# dropped (counted as missed_steps) so that a process stopped for long does not burst for
+# seconds. A second covers every stall seen on these machines (at most 0.34 s).
+MAX_CATCHUP_SECONDS = 1.0
 
 
 @dataclass(frozen=True)
@@ -104,6 +111,7 @@ class PlantLoop:
         self.rate = rate
         self.dt = 1.0 / rate
         self.period_ns = round(1e9 / rate)
+        self.max_catchup = max(1, round(MAX_CATCHUP_SECONDS * rate))
         if not 0 <= latch_delay_ns < self.period_ns:
             msg = f'latch_delay_ns must be in [0, {self.period_ns}), got {latch_delay_ns}'
             raise ValueError(msg)
@@ -169,18 +177,24 @@ class PlantLoop:
         """Count a command refused at the boundary: 'rejected_length' or 'rejected_nonfinite'."""
         self.counts[kind] += 1
 
-    def on_command(self, u: Input, now: float) -> Update:
+    def on_command(self, u: Input, now: float, wall_ns: int | None = None) -> Update:
         """
         Take a valid command at monotonic time now: the newest; it ends a wait or timeout.
 
-        Lockstep then applies it with :meth:`advance` (the node may first wait for a recorder).
+        Realtime with wall_ns (system time now): periods that ended before it and were not
+        ticked yet are integrated first, without it. Lockstep then applies it with
+        :meth:`advance` (the node may first wait for a recorder).
         """
         out = Update()
         if now < self._discard_until:
             self.counts['discarded_after_reset'] += 1
             return out
+        if wall_ns is not None and not self.lockstep and \
+                wall_ns - self._grid_ns >= 2 * self.period_ns:
+            # The tick of a period that ended is overdue: those periods ran without this command.
+            out = self.tick(wall_ns, now)
         if self.pending and now > self._deadline:
-            self._latch(now, out)   # too late for the period that began
+            self._latch(self._deadline, out)   # too late for the period that began
         out.accepted = True
         self.counts['commands'] += 1
         self.latest = u
@@ -295,9 +309,10 @@ class PlantLoop:
         """
         Realtime grid tick at system time wall_ns (monotonic now for the watchdog).
 
-        Integrates every period that ended since the last tick (at most MAX_CATCHUP), then
+        Integrates every period that ended since the last tick (at most max_catchup), then
         latches, or waits until latch_delay_ns past the grid instant for a missing command.
-        The periods a late tick missed are not counted towards the command timeout.
+        Each period a late tick missed gets the input latched at its start (in monotonic time,
+        now less the system time since it began): the watchdog runs at every one of them.
         ``ready`` False (subscribers missing) keeps a waiting plant silent.
         """
         out = Update()
@@ -312,11 +327,9 @@ class PlantLoop:
             return out
         if due > 1:
             self.counts['late_ticks'] += 1
-            # The plant itself stalled: it published no state for due - 1 periods, so no command
-            # could answer one. That time does not count against the controller.
-            self.last_command += (due - 1) * self.dt
         if self.pending:
-            self._latch(now, out)   # no command came for the period that just ended
+            # No command came for the period that began at the last tick: held from its deadline.
+            self._latch(min(now, self._deadline), out)
         self._grid_ns = grid
         if self.state == PlantState.WAITING and (self.hold_until_command or not ready):
             # Plant time is frozen: x_0 once, stamped with this grid instant, if anyone listens.
@@ -325,10 +338,10 @@ class PlantLoop:
                 out.states.append(self.current())
                 self._latch(now, out)
             return out
-        if due > MAX_CATCHUP:
-            self.counts['missed_steps'] += due - MAX_CATCHUP
-            self.stamp_ns += (due - MAX_CATCHUP) * self.period_ns
-            due = MAX_CATCHUP
+        if due > self.max_catchup:
+            self.counts['missed_steps'] += due - self.max_catchup
+            self.stamp_ns += (due - self.max_catchup) * self.period_ns
+            due = self.max_catchup
         for i in range(due):
             if self.origin_ns is None:
                 self.origin_ns = self.stamp_ns
@@ -336,9 +349,12 @@ class PlantLoop:
                 return out
             self.stamp_ns += self.period_ns
             out.states.append(Step(self.stamp_ns, self.x, self.applied))
-            last = i == due - 1 and self.latch_delay_ns
-            self._latch(now, out, now + (grid + self.latch_delay_ns - wall_ns) / 1e9
-                        if last else None)
+            if i < due - 1:
+                # A grid instant the stall passed: the latch it would have made then.
+                self._latch(now - (wall_ns - self.stamp_ns) / 1e9, out)
+            else:
+                self._latch(now, out, now + (grid + self.latch_delay_ns - wall_ns) / 1e9
+                            if self.latch_delay_ns else None)
         return out
 
     def status(self) -> tuple[float, ...]:

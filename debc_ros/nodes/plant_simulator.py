@@ -33,7 +33,7 @@ the watchdog. Timing, the same in words as :func:`debc_ros.core.simulator.simula
   converter with a zero-order hold, so a command computed from x_k is applied over
   [t_k+1, t_k+2), ``simulate(delay_steps=1)``. A command not there at the tick may still come
   until ``latch_phase`` of a period later (docs/nodes.md). A late tick integrates the missed
-  steps.
+  steps, each with the input it would have had: the watchdog sees the plant's own stalls.
 
 Watchdog: after the first command, if no valid command arrives for ``command_timeout`` s (wall
 clock), the plant applies its ``timeout_action`` (zero current, with the holding brake by
@@ -306,7 +306,7 @@ class PlantSimulator(SetupNode):
             return
         loop = self.loop
         running = loop.state not in (PlantState.STOPPED, PlantState.FINISHED)
-        out = loop.on_command(u, time.monotonic())
+        out = loop.on_command(u, time.monotonic(), None if self.lockstep else time.time_ns())
         self._emit(out)
         if self.lockstep and running and out.accepted:
             # Applied once the recorder has room: see _advance_pending.

@@ -23,14 +23,15 @@ from debc_ros.core.model import (plant_step, PlantLimits, PlantStateError, TRUE_
                                  UNLIMITED)
 from debc_ros.core.reference import SinusoidReference
 from debc_ros.core.simulator import REST_AT_START, simulate
-from debc_ros.nodes.plant_loop import (MAX_CATCHUP, PlantLoop, RESET_GRACE, SAFE_INPUT, Step,
-                                       Update)
+from debc_ros.nodes.plant_loop import (MAX_CATCHUP_SECONDS, PlantLoop, RESET_GRACE, SAFE_INPUT,
+                                       Step, Update)
 import numpy as np
 import pytest
 
 RATE = 1000.0
 PERIOD_NS = 1_000_000
 START_NS = 1_700_000_000_000_000_000   # a grid instant of the system clock
+MAX_CATCHUP = round(MAX_CATCHUP_SECONDS * RATE)
 
 
 def loop(lockstep: bool, **kwargs) -> PlantLoop:
@@ -117,8 +118,9 @@ def test_a_late_tick_integrates_every_missed_period_and_counts_held_commands():
 
 
 def test_a_stall_longer_than_the_catch_up_limit_drops_and_counts_periods():
-    plant = loop(False)
+    plant = loop(False, command_timeout=10.0)
     stamp = _running(plant)
+    assert plant.max_catchup == MAX_CATCHUP == 1000
     due = MAX_CATCHUP + 25
     out = plant.tick(stamp + due * PERIOD_NS, now=0.001)
     assert len(out.states) == MAX_CATCHUP and plant.counts['missed_steps'] == 25
@@ -126,19 +128,76 @@ def test_a_stall_longer_than_the_catch_up_limit_drops_and_counts_periods():
     assert plant.counts['steps'] == MAX_CATCHUP
 
 
-def test_a_stall_of_the_plant_itself_does_not_trip_the_watchdog():
-    # A publication that blocked the plant for 334 ms (a Fast DDS port health check): the
-    # controller had no state to answer, so only the time since the stall counts.
-    plant = loop(False, command_timeout=0.1)
+def _stalled(periods: int = 334, timeout_action: str = 'brake'):
+    """A plant whose command came at 0 s and whose next tick comes periods later (+50 us)."""
+    plant = loop(False, command_timeout=0.1, timeout_action=timeout_action)
     stamp = _running(plant)
-    out = plant.tick(stamp + 334 * PERIOD_NS + 50_000, now=0.334)
+    wall = stamp + periods * PERIOD_NS + 50_000
+    return plant, stamp, wall, periods * 1e-3 + 50e-6
+
+
+def test_a_stall_of_the_plant_itself_trips_the_watchdog_where_the_command_aged():
+    # A publication that blocked the plant for 334 ms: the periods it missed are integrated
+    # with the held command while it is at most 0.1 s old, then with the timeout action.
+    plant, stamp, wall, now = _stalled()
+    out = plant.tick(wall, now=now)
+    assert [e[0] for e in out.events] == [PlantState.COMMAND_TIMEOUT]
+    assert plant.counts['watchdog_trips'] == 1 and plant.counts['missed_steps'] == 0
+    assert plant.braking and plant.state == PlantState.COMMAND_TIMEOUT
+    # State k ends the period [t_k-1, t_k); the period beginning at t_k = k ms (monotonic
+    # k ms - 50 us here) gets the command, 0 s old, while k - 0.05 <= 100.
+    efforts = [s.effort for s in out.states]
+    assert len(efforts) == 334 and efforts[0] == SAFE_INPUT   # latched before the command
+    assert efforts[1:101] == [(1.0, 2.0)] * 100
+    assert efforts[101:] == [SAFE_INPUT] * 233
+    # The first latch took the command fresh; the other 99 held it.
+    assert plant.counts['held_commands'] == 99
+    # The brake acts from the period after the trip: the velocities fall to what gravity keeps.
+    speeds = [abs(s.x[1]) + abs(s.x[3]) for s in out.states[101:]]
+    assert speeds[-1] < 0.1 * speeds[0]
+
+
+def test_the_stalled_periods_take_the_zero_current_action_when_it_is_chosen():
+    plant, stamp, wall, now = _stalled(timeout_action='zero')
+    out = plant.tick(wall, now=now)
+    assert plant.state == PlantState.COMMAND_TIMEOUT and not plant.braking
+    assert [s.effort for s in out.states[101:]] == [SAFE_INPUT] * 233
+    braked = _stalled()[0]
+    braked.tick(wall, now=now)
+    assert out.states[-1].x != braked.x   # no holding brake: the arm moved otherwise
+
+
+def test_a_stall_shorter_than_the_timeout_holds_the_command_and_does_not_trip():
+    plant, stamp, wall, now = _stalled(periods=60)
+    out = plant.tick(wall, now=now)
     assert plant.state == PlantState.RUNNING and not out.events
-    assert plant.counts['missed_steps'] == 234 and plant.counts['watchdog_trips'] == 0
-    # Still no command: 0.1 s counts from 0.333 s (the 333 periods missed are not counted),
-    # so it trips at the tick at 0.433 s (one tick either side of the float boundary).
-    k, _ = _tick_until(plant, stamp + 334 * PERIOD_NS, lambda: plant.state != PlantState.RUNNING,
-                       200, start_s=0.334)
-    assert plant.state == PlantState.COMMAND_TIMEOUT and k in (99, 100)
+    assert [s.effort for s in out.states[1:]] == [(1.0, 2.0)] * 59
+    # The time of the stall counts: another 0.05 s without a command trips it.
+    k, _ = _tick_until(plant, wall - 50_000, lambda: plant.state != PlantState.RUNNING, 200,
+                       start_s=now - 50e-6)
+    assert plant.state == PlantState.COMMAND_TIMEOUT and k in (40, 41)
+
+
+def test_a_command_handed_over_before_the_late_tick_does_not_cover_the_stall():
+    # After a stall the executor may run a queued command before the timer: the missed periods
+    # are integrated first, as they ran, and the command then ends the timeout.
+    plant, stamp, wall, now = _stalled()
+    out = plant.on_command((5.0, 6.0), now=now, wall_ns=wall)
+    assert [e[0] for e in out.events] == [PlantState.COMMAND_TIMEOUT, PlantState.RUNNING]
+    assert len(out.states) == 334 and out.states[-1].effort == SAFE_INPUT
+    assert [s.effort for s in out.states[101:]] == [SAFE_INPUT] * 233
+    assert plant.counts['watchdog_trips'] == 1 and plant.state == PlantState.RUNNING
+    # The tick that follows has nothing left to integrate; the next period applies the command.
+    assert not plant.tick(wall + 10_000, now=now + 1e-5).states
+    (step,) = plant.tick(wall + PERIOD_NS, now=now + 1e-3).states
+    (step,) = plant.tick(wall + 2 * PERIOD_NS, now=now + 2e-3).states
+    assert step.effort == (5.0, 6.0)
+    # Without an overdue period the command is taken as before, with nothing integrated.
+    fresh = loop(False)
+    stamp = _running(fresh)
+    fresh.tick(stamp + PERIOD_NS + 50_000, now=0.001)
+    assert not fresh.on_command((1.0, 1.0), now=0.0015,
+                                wall_ns=stamp + PERIOD_NS + 500_000).states
 
 
 def test_watchdog_applies_the_safe_input_and_the_next_command_resumes():
@@ -499,19 +558,23 @@ def test_saturation_and_end_stop_contact_are_counted():
 
 
 def test_late_ticks_and_dropped_periods_add_up():
-    plant = loop(False)
-    stamp = _running(plant)
-    plant.tick(stamp + 2 * PERIOD_NS, now=0.001)
+    # The monotonic clock follows the system clock; the watchdog brakes the arm after 0.1 s.
+    plant = loop(False, timeout_action='brake')
+    stamp = origin = _running(plant)
+
+    def tick(wall_ns: int) -> Update:
+        return plant.tick(wall_ns, now=(wall_ns - origin) / 1e9)
+    tick(stamp + 2 * PERIOD_NS)
     assert plant.counts['late_ticks'] == 1
-    plant.tick(stamp + 4 * PERIOD_NS, now=0.002)
+    tick(stamp + 4 * PERIOD_NS)
     assert plant.counts['late_ticks'] == 2 and plant.counts['missed_steps'] == 0
     # A stall of exactly MAX_CATCHUP periods drops none.
-    out = plant.tick(stamp + (4 + MAX_CATCHUP) * PERIOD_NS, now=0.003)
+    out = tick(stamp + (4 + MAX_CATCHUP) * PERIOD_NS)
     assert len(out.states) == MAX_CATCHUP and plant.counts['missed_steps'] == 0
     stamp += (4 + MAX_CATCHUP) * PERIOD_NS
-    plant.tick(stamp + (MAX_CATCHUP + 3) * PERIOD_NS, now=0.004)
+    tick(stamp + (MAX_CATCHUP + 3) * PERIOD_NS)
     stamp += (MAX_CATCHUP + 3) * PERIOD_NS
-    out = plant.tick(stamp + (MAX_CATCHUP + 4) * PERIOD_NS, now=0.005)
+    out = tick(stamp + (MAX_CATCHUP + 4) * PERIOD_NS)
     assert plant.counts['missed_steps'] == 7
     assert out.states[-1].stamp_ns == stamp + (MAX_CATCHUP + 4) * PERIOD_NS
 

@@ -129,7 +129,7 @@ def test_a_stall_longer_than_the_catch_up_limit_drops_and_counts_periods():
 
 
 def _stalled(periods: int = 334, timeout_action: str = 'brake'):
-    """A plant whose command came at 0 s and whose next tick comes periods later (+50 us)."""
+    """Give a plant whose command came at 0 s and whose next tick comes periods later (+50 us)."""
     plant = loop(False, command_timeout=0.1, timeout_action=timeout_action)
     stamp = _running(plant)
     wall = stamp + periods * PERIOD_NS + 50_000

@@ -179,9 +179,6 @@ def config_text() -> str:
 class ControllerNode(SetupNode):
     """Pairs states with references, runs the active law and reports its timing."""
 
-    # The node that is killed and restarted while the loop runs (runtime.dds_profile_text).
-    UDP_INBOUND = True
-
     def __init__(self, **node_options) -> None:
         super().__init__('controller', **node_options)
 

@@ -1,18 +1,21 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!--
   Fast DDS profile that every debc_ros executable loads unless FASTRTPS_DEFAULT_PROFILES_FILE
-  (or FASTDDS_DEFAULT_PROFILES_FILE, or ./DEFAULT_FASTRTPS_PROFILES.xml) is already given.
-  Under ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST rmw sets the transports itself: the nodes then
-  load this file without its transports (debc_ros/nodes/runtime.py, dds_profile_text).
+  (the variable Fast DDS 2.14 reads; or FASTDDS_DEFAULT_PROFILES_FILE, Fast DDS 3's, or
+  ./DEFAULT_FASTRTPS_PROFILES.xml) is already given. Under ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+  the nodes load it with rmw's localhost discovery written out (no multicast, 127.0.0.1 and
+  ROS_STATIC_PEERS as initial peers) and run rmw at SYSTEM_DEFAULT, so that rmw adds no
+  transport of its own (debc_ros/nodes/runtime.py, dds_profile_text).
 
-  Transports: Fast DDS's defaults (shared memory, UDPv4) with one change, the health check of
-  the shared memory ports this process creates. A process that opens another's port first
-  checks that its listener is alive, and an idle but healthy listener can fail the first check;
-  the opener then sleeps a third of healthy_check_timeout_ms (eProsima/Fast-DDS#6535) holding
-  its participant's send lock, so every publisher of that process stops: 333 ms with the
-  default of 1000, 10 ms with 30 here. The timeout in force is the port creator's, so a process
-  of another package that subscribes to the loop (ros2 topic echo, a recorder) should load
-  this file too (docs/nodes.md).
+  Transports: UDPv4 only, no shared memory. A Fast DDS 2.14 participant that sends to another
+  process's shared-memory port for the first time checks that the port's listener is alive,
+  holding the participant's send mutex; a listener whose port is older than its
+  healthy_check_timeout_ms can fail the check, and the sender then sleeps a third of that
+  timeout (333 ms with the default) per failed try, so every publisher of the process stops
+  (SharedMemGlobal::Port::healthy_check, eProsima/Fast-DDS#6535). The timeout is the port
+  creator's: nothing in this profile could shorten the wait on a ROS tool's port. A
+  participant without a shared-memory transport never opens one: ROS tools that join a running
+  loop then talk to it over UDP (docs/nodes.md, "Fast DDS").
 
   Discovery: a node started while the others run (a restarted controller) is discovered within
   about a second, not three. Participants announce themselves every 1 s instead of 3, ten times
@@ -23,11 +26,6 @@
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>
     <transport_descriptor>
-      <transport_id>debc_ros_shm</transport_id>
-      <type>SHM</type>
-      <healthy_check_timeout_ms>30</healthy_check_timeout_ms>
-    </transport_descriptor>
-    <transport_descriptor>
       <transport_id>debc_ros_udp</transport_id>
       <type>UDPv4</type>
     </transport_descriptor>
@@ -35,7 +33,6 @@
   <participant profile_name="debc_ros" is_default_profile="true">
     <rtps>
       <userTransports>
-        <transport_id>debc_ros_shm</transport_id>
         <transport_id>debc_ros_udp</transport_id>
       </userTransports>
       <useBuiltinTransports>false</useBuiltinTransports>

@@ -23,9 +23,10 @@ ExternalShutdownException are still a normal exit. A node that cannot start (an 
 parameter, or one of its ``EXPECTED_ERRORS`` such as an unreadable bag) exits with status 2 and
 one line on stderr.
 
-Before rclpy.init, Fast DDS is pointed at this package's profile (fastdds.xml: a shared-memory
-health check of 30 ms instead of 1000, and faster discovery of a node that starts late) unless
-the user gave one; under localhost-only discovery without its transports, which rmw sets.
+Before rclpy.init, Fast DDS is pointed at this package's profile (fastdds.xml: UDPv4 only, so
+that a ROS tool joining the graph can never stall a node in a shared-memory health check, and
+faster discovery of a node that starts late) unless the user gave one; under localhost-only
+discovery with rmw's localhost discovery written into it (default_dds_profile).
 
 Tools with a command line of their own (recorder, replay) pass ``cli``: it turns their
 arguments into parameter overrides, so every value still goes through the node's schema.
@@ -35,6 +36,7 @@ from __future__ import annotations
 
 import gc
 import hashlib
+import json
 import os
 from pathlib import Path
 import signal
@@ -63,16 +65,20 @@ EXIT_BAD_PARAMETER = 2
 _SPIN_NS = 300_000
 # Upper bound (s) of one EventsExecutor wait, so that shutdown is noticed.
 SPIN_TIMEOUT = 0.1
-# Fast DDS's defaults with a short shared-memory health check and faster discovery (the file
-# says why).
+# Fast DDS over UDPv4 only, with faster discovery (the file says why).
 FASTDDS_PROFILE = Path(__file__).with_name('fastdds.xml')
 _FASTDDS_NS = 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'
 # Where Fast DDS 2.14 (Jazzy) looks for a profile; a user's choice is never overridden.
 _PROFILE_VARIABLES = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
 _PROFILE_IN_CWD = 'DEFAULT_FASTRTPS_PROFILES.xml'
 # Names the profile default_dds_profile chose: inherited by a child process (the experiment's
-# nodes), it is this package's choice, not the user's, and the child makes its own.
+# nodes), it is this package's choice, not the user's, and the child makes its own; and, when it
+# changed the discovery range rcl reads, the values it replaced (JSON), which the child restores.
 _OWN_PROFILE_VARIABLE = 'DEBC_ROS_FASTDDS_PROFILE'
+_OWN_RANGE_VARIABLE = 'DEBC_ROS_DISCOVERY_RANGE'
+_RANGE_VARIABLES = ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOCALHOST_ONLY')
+# rmw_fastrtps's LOCALHOST discovery reaches this many participants at each initial peer.
+_LOCALHOST_PEER_RANGE = 32
 # The kernel's PM QoS interface for the CPUs' wake-up latency: a request holds while the file
 # stays open, for every CPU (Documentation/power/pm_qos_interface.rst).
 CPU_DMA_LATENCY = Path('/dev/cpu_dma_latency')
@@ -257,66 +263,71 @@ def aligned_start_ns(period_ns: int, phase_ns: int = 0) -> int:
             return target
 
 
-def dds_profile_text(localhost: bool, udp_inbound: bool) -> str:
+def dds_profile_text(static_peers: Sequence[str] = ()) -> str:
     """
-    Give FASTDDS_PROFILE as a node loads it.
+    Give FASTDDS_PROFILE with rmw's localhost-only discovery written out, for LOCALHOST.
 
-    localhost: without its transports, since rmw adds its own shared-memory and UDP transports
-    under localhost-only discovery and two shared-memory transports in one process fight over
-    the same ports ("Failed init_port ... open_and_lock_file failed"). udp_inbound: the
-    participant takes user data on UDP only (it still sends over shared memory). Others keep
-    the shared-memory port of a process that dies without closing it mapped until its lease
-    ends (20 s), and one started in its place reuses the port's name: its states and
-    references would go to the dead one's port meanwhile (docs/nodes.md, "A restarted node").
+    Under ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST rmw_fastrtps (Jazzy) adds a shared-memory
+    transport of its own whatever the profile says. A node run at SYSTEM_DEFAULT with this text
+    discovers exactly as rmw's LOCALHOST does (no multicast, one unicast metatraffic locator,
+    127.0.0.1 and static_peers as initial peers, 32 participants per peer), over UDP alone.
     """
     import xml.etree.ElementTree as ET
     ET.register_namespace('', _FASTDDS_NS)
     ns = {'p': _FASTDDS_NS}
+
+    def element(parent, tag: str, text: str | None = None):
+        child = ET.SubElement(parent, f'{{{_FASTDDS_NS}}}{tag}')
+        child.text = text
+        return child
+
     root = ET.parse(FASTDDS_PROFILE).getroot()
-    root.insert(0, ET.Comment(f' {FASTDDS_PROFILE.name} as debc_ros loads it (localhost '
-                              f'{localhost}, UDP inbound {udp_inbound}): '
-                              'runtime.dds_profile_text '))
-    rtps = root.find('p:participant/p:rtps', ns)
-    if localhost:
-        root.remove(root.find('p:transport_descriptors', ns))
-        for tag in ('userTransports', 'useBuiltinTransports'):
-            rtps.remove(rtps.find(f'p:{tag}', ns))
-    if udp_inbound:
-        locators = ET.Element(f'{{{_FASTDDS_NS}}}defaultUnicastLocatorList')
-        udp = ET.SubElement(ET.SubElement(locators, f'{{{_FASTDDS_NS}}}locator'),
-                            f'{{{_FASTDDS_NS}}}udpv4')
-        if localhost:
-            ET.SubElement(udp, f'{{{_FASTDDS_NS}}}address').text = '127.0.0.1'
-        rtps.insert(0, locators)
+    root.insert(0, ET.Comment(f' {FASTDDS_PROFILE.name} as debc_ros loads it under LOCALHOST '
+                              '(runtime.dds_profile_text) '))
+    (udp,) = [d for d in root.iterfind('p:transport_descriptors/p:transport_descriptor', ns)
+              if d.findtext('p:type', namespaces=ns) == 'UDPv4']
+    element(udp, 'maxInitialPeersRange', str(_LOCALHOST_PEER_RANGE))
+    builtin = root.find('p:participant/p:rtps/p:builtin', ns)
+    peers = element(builtin, 'initialPeersList')
+    for address in ('127.0.0.1', *static_peers):
+        element(element(element(peers, 'locator'), 'udpv4'), 'address', address)
+    element(element(element(builtin, 'metatrafficUnicastLocatorList'), 'locator'), 'udpv4')
     return ET.tostring(root, encoding='unicode', xml_declaration=True)
 
 
-def default_dds_profile(environ: dict | None = None, udp_inbound: bool = False) -> str | None:
+def default_dds_profile(environ: dict | None = None) -> str | None:
     """
     Point Fast DDS at this package's profile unless one is already given; return the path set.
 
-    Called before rclpy.init, when Fast DDS reads its profiles. Nothing changes under another
-    RMW, with either profile variable set (to anything), or with a DEFAULT_FASTRTPS_PROFILES.xml
-    in the working directory, which Fast DDS would load by itself. FASTDDS_PROFILE itself for a
-    node of the default discovery range that takes user data over shared memory; otherwise
-    dds_profile_text, written once per content to a file in the temporary directory. A profile
-    this function chose in a parent process is replaced by this process's own.
+    Called before rclpy.init, when Fast DDS reads its profiles and rcl the discovery range.
+    Nothing changes under another RMW, with either profile variable set (to anything), or with a
+    DEFAULT_FASTRTPS_PROFILES.xml in the working directory, which Fast DDS would load by itself.
+    FASTDDS_PROFILE itself, except under localhost-only discovery: there dds_profile_text,
+    written once per content to a file in the temporary directory, and the range this process
+    hands rmw becomes SYSTEM_DEFAULT (the profile keeps discovery on localhost). A choice made
+    in a parent process is undone first, its range restored, and this process makes its own.
     """
     environ = os.environ if environ is None else environ
     if not (environ.get('RMW_IMPLEMENTATION') or 'rmw_fastrtps_cpp').startswith('rmw_fastrtps'):
         return None
-    given = {name: environ[name] for name in _PROFILE_VARIABLES if name in environ}
-    if given == {'FASTRTPS_DEFAULT_PROFILES_FILE': environ.get(_OWN_PROFILE_VARIABLE)}:
-        for name in ('FASTRTPS_DEFAULT_PROFILES_FILE', _OWN_PROFILE_VARIABLE):
-            del environ[name]
-        given = {}
-    if given or Path(_PROFILE_IN_CWD).exists():
+    inherited = environ.get(_OWN_PROFILE_VARIABLE)
+    if inherited is not None and environ.get('FASTRTPS_DEFAULT_PROFILES_FILE') == inherited:
+        for name, value in json.loads(environ.get(_OWN_RANGE_VARIABLE) or '{}').items():
+            if value is None:
+                environ.pop(name, None)
+            else:
+                environ[name] = value
+        for name in ('FASTRTPS_DEFAULT_PROFILES_FILE', _OWN_PROFILE_VARIABLE,
+                     _OWN_RANGE_VARIABLE):
+            environ.pop(name, None)
+    if any(name in environ for name in _PROFILE_VARIABLES) or Path(_PROFILE_IN_CWD).exists():
         return None
     localhost = environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '').upper() == 'LOCALHOST' or \
         environ.get('ROS_LOCALHOST_ONLY') == '1'
     path = FASTDDS_PROFILE
-    if localhost or udp_inbound:
-        text = dds_profile_text(localhost, udp_inbound)
+    if localhost:
+        peers = [p.strip() for p in environ.get('ROS_STATIC_PEERS', '').split(';') if p.strip()]
+        text = dds_profile_text(peers)
         digest = hashlib.sha256(text.encode()).hexdigest()[:16]
         path = Path(tempfile.gettempdir()) / f'debc_ros-{os.getuid()}' / f'fastdds-{digest}.xml'
         try:
@@ -328,6 +339,10 @@ def default_dds_profile(environ: dict | None = None, udp_inbound: bool = False) 
                 os.replace(part, path)
         except OSError:
             return None     # no writable temporary directory: Fast DDS's own defaults
+        environ[_OWN_RANGE_VARIABLE] = json.dumps({name: environ.get(name)
+                                                   for name in _RANGE_VARIABLES})
+        environ.pop('ROS_LOCALHOST_ONLY', None)
+        environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SYSTEM_DEFAULT'
     environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = environ[_OWN_PROFILE_VARIABLE] = str(path)
     return environ['FASTRTPS_DEFAULT_PROFILES_FILE']
 
@@ -385,7 +400,7 @@ def run(node_class: Callable[..., SetupNode], help_text: str,
             return 0
         ros_args = None if args is None else list(args)
     expected = getattr(node_class, 'EXPECTED_ERRORS', ())
-    default_dds_profile(udp_inbound=getattr(node_class, 'UDP_INBOUND', False))
+    default_dds_profile()
     rclpy.init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)
     stop = StopFlag()
     stop.install()

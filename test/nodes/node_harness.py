@@ -27,7 +27,6 @@ from __future__ import annotations
 import os
 from pathlib import Path
 import signal
-import struct
 import subprocess
 import sys
 import threading
@@ -80,18 +79,6 @@ def _cpu_list(text: str) -> list[int]:
         low, _, high = part.partition('-')
         cpus.extend(range(int(low), int(high or low) + 1))
     return cpus
-
-
-def _port_health_check(segment: Path, port: int) -> int | None:
-    data = segment.read_bytes()
-    key = struct.pack('<I', port)
-    at = data.find(key)
-    while at != -1:
-        _, listeners, timeout, wait = struct.unpack_from('<4I', data, at)
-        if 0 < listeners < 1000 and timeout and wait == timeout // 3:
-            return timeout
-        at = data.find(key, at + 1)
-    return None
 
 
 class NodeProcess:
@@ -153,44 +140,14 @@ class NodeProcess:
                     found.add(frozenset(_cpu_list(line.split(':', 1)[1].strip())))
         return found
 
-    def shm_health_checks(self) -> dict[int, int | None]:
-        """
-        Give healthy_check_timeout_ms of each Fast DDS shared-memory port this process created.
-
-        A listener holds a lock on its port's ``_el`` file (/proc/locks); a port whose segment
-        is older than the process was created by another, which set its timeout. The port's node
-        in the segment starts with the port id, listener count, that timeout and a third of it
-        (Fast DDS 2.14 SharedMemGlobal::PortNode). None: the node was not found.
-        """
-        locked = set()
-        for line in Path('/proc/locks').read_text().splitlines():
-            fields = line.split()
-            if len(fields) >= 6 and fields[4] == str(self.popen.pid):
-                locked.add(int(fields[5].rsplit(':', 1)[1]))
-        found = {}
-        for lock in Path('/dev/shm').glob('fastrtps_port*_el'):
-            port = int(lock.name[len('fastrtps_port'):-len('_el')])
-            segment = lock.with_name(f'fastrtps_port{port}')
-            try:    # another process may remove its port meanwhile
-                if lock.stat().st_ino in locked and segment.stat().st_ctime >= self.started:
-                    found[port] = _port_health_check(segment, port)
-            except FileNotFoundError:
-                continue
-        return found
-
-    def created_shm_health_checks(self, timeout: float = 30.0) -> dict[int, int | None]:
-        """
-        Wait for shm_health_checks to name a port, and for every port's node to be written.
-
-        A port's segment and lock exist a moment before its node holds a listener; read then,
-        the port gives None. After timeout s, what is there (for the caller's assertion to show).
-        """
-        deadline = time.monotonic() + timeout
-        while True:
-            checks = self.shm_health_checks()
-            if (checks and None not in checks.values()) or time.monotonic() > deadline:
-                return checks
-            time.sleep(0.005)
+    def fastdds_shm_segments(self) -> list[str]:
+        """Give the Fast DDS shared-memory segments (/dev/shm/fastrtps_*) the process maps."""
+        found = set()
+        for line in Path(f'/proc/{self.popen.pid}/maps').read_text().splitlines():
+            path = line.split()[-1]
+            if path.startswith('/dev/shm/fastrtps_'):
+                found.add(path)
+        return sorted(found)
 
     def close(self) -> None:
         if self.popen.poll() is None:

@@ -29,12 +29,13 @@ import types
 
 from debc_ros.core.controllers import make_controller, REGISTRY
 from debc_ros.core.model import ArmParameters
-from debc_ros.nodes import controller, plant_simulator, runtime, trajectory_generator
+from debc_ros.nodes import controller, plant_simulator, trajectory_generator
 from debc_ros.nodes.trajectory_generator import reference_from_values
 import node_harness as harness
 import pytest
 from rclpy.parameter import parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
+from sensor_msgs.msg import JointState
 import yaml
 
 
@@ -227,52 +228,25 @@ _PLAIN_PROFILE = """<?xml version="1.0" encoding="UTF-8"?>
 """
 
 
-def _domain_without_ports() -> int:
-    """
-    Pick a domain outside the sessions' 1-200 whose user ports exist nowhere in /dev/shm.
-
-    Fast DDS reuses the segment of a port left by a process that died (the timeout stays the
-    one of whoever created it); participant p of domain d listens on 7411 + 250 d + 2 p.
-    """
-    for domain in range(232, 200, -1):
-        if not any(Path(f'/dev/shm/fastrtps_port{7411 + 250 * domain + 2 * p}').exists()
-                   for p in range(20)):
-            return domain
-    pytest.fail('every domain of 201-232 has shared-memory ports left in /dev/shm')
-
-
-def test_a_node_loads_the_fast_dds_profile_unless_the_user_gives_one(nodes, tmp_path):
-    # The ports a node creates answer a health check within 10 ms, not 333 ms
-    # (eProsima/Fast-DDS#6535, debc_ros/nodes/fastdds.xml); a user's own profile wins. Not under
-    # LOCALHOST (the session's range, where rmw sets the transports): discovery is off here.
+@pytest.mark.parametrize('discovery', ['LOCALHOST', None], ids=['localhost', 'default_range'])
+def test_a_node_uses_no_shared_memory_unless_the_user_gives_a_profile(nodes, probe, tmp_path,
+                                                                     discovery):
+    # A node that opens another process's shared-memory port can sleep 333 ms in its health
+    # check, every publisher stopped (eProsima/Fast-DDS#6535, debc_ros/nodes/fastdds.xml): the
+    # nodes have no shared-memory transport, under both ranges, and so map no Fast DDS segment
+    # even when a participant at Fast DDS's defaults (the probe) receives their states. A
+    # user's own profile wins, and with it Fast DDS's shared memory.
+    states = probe.subscribe('/joint_states', JointState)
     mine = tmp_path / 'plain.xml'
     mine.write_text(_PLAIN_PROFILE)
-    alone = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF', 'FASTRTPS_DEFAULT_PROFILES_FILE': None,
-             'ROS_DOMAIN_ID': str(_domain_without_ports())}
-    ours = nodes('plant_simulator', env_changes=alone)
+    chosen = {'ROS_AUTOMATIC_DISCOVERY_RANGE': discovery, 'FASTRTPS_DEFAULT_PROFILES_FILE': None,
+              'DEBC_ROS_FASTDDS_PROFILE': None}
+    ours = nodes('plant_simulator', env_changes=chosen, wait_for_first_command=False)
     theirs = nodes('plant_simulator', ros_args=('-r', '__node:=plant_with_own_profile'),
-                   env_changes={**alone, 'FASTRTPS_DEFAULT_PROFILES_FILE': str(mine)})
-    assert set(ours.created_shm_health_checks().values()) == {30}, ours.log()
-    assert set(theirs.created_shm_health_checks().values()) == {1000}, theirs.log()
-
-
-@pytest.mark.parametrize('parent', [False, True], ids=['alone', 'child_of_a_debc_ros_process'])
-def test_the_controller_takes_user_data_on_udp_only(nodes, parent):
-    # A controller started in place of a killed one reuses its shared-memory port's name, which
-    # the others keep mapped until the dead one's lease ends: the new one would hear no state
-    # for up to 20 s (docs/nodes.md, "A restarted node"). So the controller listens on UDP
-    # only, and the plant, whose states go out on shared memory, still on both. Also when
-    # started by a process that chose its own profile first (the experiment's monitor).
-    alone = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF', 'FASTRTPS_DEFAULT_PROFILES_FILE': None,
-             'DEBC_ROS_FASTDDS_PROFILE': None, 'ROS_DOMAIN_ID': str(_domain_without_ports())}
-    if parent:
-        chosen = {name: value for name, value in alone.items() if value is not None}
-        runtime.default_dds_profile(chosen)
-        alone.update(chosen)
-    plant = nodes('plant_simulator', env_changes=alone)
-    controller = nodes('controller', env_changes=alone)
-    plant_checks = plant.created_shm_health_checks()
-    # The participant exists before the node logs its first line.
-    harness.wait_until(lambda: ' Hz, ' in controller.log(), 30.0, 'the controller to start')
-    assert controller.shm_health_checks() == {}, controller.log()
-    assert set(plant_checks.values()) == {30}, plant.log()
+                   env_changes={**chosen, 'FASTRTPS_DEFAULT_PROFILES_FILE': str(mine)},
+                   wait_for_first_command=False)
+    probe.wait_matched(states, 2)
+    count = len(states)
+    harness.wait_until(lambda: len(states) > count + 2000, 30.0, 'states from both plants')
+    assert ours.fastdds_shm_segments() == [], ours.log()
+    assert theirs.fastdds_shm_segments(), theirs.log()

@@ -19,6 +19,7 @@ No other process and no graph traffic: nodes are built in a private rclpy contex
 spun, so these run in a fraction of a second.
 """
 
+import json
 import math
 import os
 from pathlib import Path
@@ -138,7 +139,7 @@ def test_aligned_start_gives_up_an_instant_it_missed(monkeypatch, overshoot, ins
 
 
 # expected: None (Fast DDS left alone), 'file' (FASTDDS_PROFILE itself) or 'localhost' (the
-# file without its transports).
+# file with rmw's localhost discovery, rmw itself at SYSTEM_DEFAULT).
 @pytest.mark.parametrize('environ, expected', [
     ({}, 'file'),
     ({'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp'}, 'file'),
@@ -147,30 +148,44 @@ def test_aligned_start_gives_up_an_instant_it_missed(monkeypatch, overshoot, ins
     ({'RMW_IMPLEMENTATION': 'rmw_cyclonedds_cpp'}, None),
     ({'FASTRTPS_DEFAULT_PROFILES_FILE': '/etc/mine.xml'}, None),
     ({'FASTDDS_DEFAULT_PROFILES_FILE': '/etc/mine.xml'}, None),
+    ({'FASTRTPS_DEFAULT_PROFILES_FILE': '/etc/mine.xml', 'ROS_AUTOMATIC_DISCOVERY_RANGE':
+      'LOCALHOST'}, None),
     # The user's file, though a debc_ros parent had chosen another.
     ({'FASTRTPS_DEFAULT_PROFILES_FILE': '/etc/mine.xml', 'DEBC_ROS_FASTDDS_PROFILE': '/tmp/x.xml'},
      None),
+    # The parent's choice is undone; the user's file (Fast DDS 3's variable) is left alone.
     ({'FASTDDS_DEFAULT_PROFILES_FILE': '/etc/mine.xml', 'FASTRTPS_DEFAULT_PROFILES_FILE': '/a.xml',
-      'DEBC_ROS_FASTDDS_PROFILE': '/a.xml'}, None),
+      'DEBC_ROS_FASTDDS_PROFILE': '/a.xml'}, 'undone'),
     ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}, 'file'),
     ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF'}, 'file'),
     ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}, 'localhost'),
+    ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'localhost', 'ROS_STATIC_PEERS': '10.0.0.5; host-b'},
+     'localhost'),
     ({'ROS_LOCALHOST_ONLY': '1'}, 'localhost'),
 ])
 def test_the_fast_dds_profile_is_a_default_only(environ, expected, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     given = dict(environ)
     path = runtime.default_dds_profile(given)
-    assert (path is not None) is (expected is not None)
+    assert (path is not None) is (expected not in (None, 'undone'))
     if expected is None:
         assert given == environ
-    else:
+    elif expected == 'undone':
+        assert given == {'FASTDDS_DEFAULT_PROFILES_FILE': '/etc/mine.xml'}
+    elif expected == 'file':
+        assert path == str(runtime.FASTDDS_PROFILE)
         assert given == {**environ, 'FASTRTPS_DEFAULT_PROFILES_FILE': path,
                          'DEBC_ROS_FASTDDS_PROFILE': path}
-    if expected == 'file':
-        assert path == str(runtime.FASTDDS_PROFILE)
-    elif expected == 'localhost':
-        assert Path(path).read_text() == runtime.dds_profile_text(True, False)
+    else:
+        peers = [p.strip() for p in environ.get('ROS_STATIC_PEERS', '').split(';') if p]
+        assert Path(path).read_text() == runtime.dds_profile_text(peers)
+        replaced = {name: environ.get(name)
+                    for name in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOCALHOST_ONLY')}
+        rest = {k: v for k, v in environ.items() if k not in replaced}
+        assert given == {**rest, 'FASTRTPS_DEFAULT_PROFILES_FILE': path,
+                         'DEBC_ROS_FASTDDS_PROFILE': path,
+                         'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SYSTEM_DEFAULT',
+                         'DEBC_ROS_DISCOVERY_RANGE': json.dumps(replaced)}
     # A profile in the working directory is Fast DDS's own default: it is left to apply.
     (tmp_path / 'DEFAULT_FASTRTPS_PROFILES.xml').write_text('<profiles/>')
     assert runtime.default_dds_profile({}) is None
@@ -184,22 +199,21 @@ def _seconds(element) -> float:
         int(element.findtext('p:nanosec', namespaces=_NS)) / 1e9
 
 
-def test_the_fast_dds_profile_shortens_the_shared_memory_health_check_and_discovery():
-    # healthy_check_timeout_ms is what eProsima/Fast-DDS#6535 waits a third of; Fast DDS uses
-    # it only for user transports, so the built-in ones must be off.
+def test_the_fast_dds_profile_is_udp_only_with_faster_discovery():
+    # No shared-memory transport: a participant without one never opens another process's
+    # port, whose health check stalls every publisher (eProsima/Fast-DDS#6535). Fast DDS uses
+    # only the user transports when the built-in ones are off.
     import xml.etree.ElementTree as ET
     root = ET.parse(runtime.FASTDDS_PROFILE).getroot()
-    (shm,) = [d for d in root.iterfind('p:transport_descriptors/p:transport_descriptor', _NS)
-              if d.findtext('p:type', namespaces=_NS) == 'SHM']
-    assert int(shm.findtext('p:healthy_check_timeout_ms', namespaces=_NS)) == 30
+    declared = [(d.findtext('p:transport_id', namespaces=_NS), d.findtext('p:type', namespaces=_NS))
+                for d in root.iterfind('p:transport_descriptors/p:transport_descriptor', _NS)]
+    assert [kind for _, kind in declared] == ['UDPv4']
     (participant,) = root.iterfind('p:participant', _NS)
     assert participant.get('is_default_profile') == 'true'
     rtps = participant.find('p:rtps', _NS)
     assert rtps.findtext('p:useBuiltinTransports', namespaces=_NS) == 'false'
     used = [t.text for t in rtps.iterfind('p:userTransports/p:transport_id', _NS)]
-    declared = [d.findtext('p:transport_id', namespaces=_NS)
-                for d in root.iterfind('p:transport_descriptors/p:transport_descriptor', _NS)]
-    assert used == declared and len(declared) == 2
+    assert used == [name for name, _ in declared]
     # A node that starts late is announced every 1 s (Fast DDS: 3 s) and ten times at 100 ms,
     # and a reliable writer's heartbeat, which a new reader waits for, comes every 100 ms.
     discovery = rtps.find('p:builtin/p:discovery_config', _NS)
@@ -212,58 +226,58 @@ def test_the_fast_dds_profile_shortens_the_shared_memory_health_check_and_discov
     assert _seconds(writer.find('p:times/p:heartbeatPeriod', _NS)) == 0.1
 
 
-@pytest.mark.parametrize('localhost', [False, True])
-@pytest.mark.parametrize('udp_inbound', [False, True])
-def test_the_profile_a_node_loads_drops_the_transports_under_localhost(localhost, udp_inbound):
+def test_the_localhost_profile_writes_out_rmws_localhost_discovery():
+    # What rmw_fastrtps (Jazzy) sets under LOCALHOST, less its shared-memory transport.
     import xml.etree.ElementTree as ET
     whole = ET.parse(runtime.FASTDDS_PROFILE).getroot()
-    root = ET.fromstring(runtime.dds_profile_text(localhost, udp_inbound))
-    rtps = root.find('p:participant/p:rtps', _NS)
-    transports = [root.find('p:transport_descriptors', _NS), rtps.find('p:userTransports', _NS),
-                  rtps.find('p:useBuiltinTransports', _NS)]
-    assert all((t is None) == localhost for t in transports)
-    locators = rtps.findall('p:defaultUnicastLocatorList/p:locator/*', _NS)
-    if udp_inbound:
-        # UDP only, and on localhost only there (rmw's UDP transport listens on every interface)
-        assert [(e.tag.split('}')[1], e.findtext('p:address', namespaces=_NS))
-                for e in locators] == [('udpv4', '127.0.0.1' if localhost else None)]
-    else:
-        assert locators == []
-    # Everything else is the file's: discovery and the writers' heartbeat.
-    for path in ('p:participant/p:rtps/p:builtin', 'p:data_writer'):
+    root = ET.fromstring(runtime.dds_profile_text(['10.0.0.5']))
+    builtin = root.find('p:participant/p:rtps/p:builtin', _NS)
+    peers = [e.findtext('p:address', namespaces=_NS)
+             for e in builtin.iterfind('p:initialPeersList/p:locator/p:udpv4', _NS)]
+    assert peers == ['127.0.0.1', '10.0.0.5']
+    (unicast,) = builtin.iterfind('p:metatrafficUnicastLocatorList/p:locator/*', _NS)
+    assert unicast.tag.endswith('}udpv4') and list(unicast) == []   # any address, any port
+    assert builtin.find('p:metatrafficMulticastLocatorList', _NS) is None   # no multicast
+    (udp,) = root.iterfind('p:transport_descriptors/p:transport_descriptor', _NS)
+    assert udp.findtext('p:type', namespaces=_NS) == 'UDPv4'
+    assert udp.findtext('p:maxInitialPeersRange', namespaces=_NS) == '32'
+    # Everything else is the file's: transports in use, discovery and the writers' heartbeat.
+    for path in ('p:participant/p:rtps/p:userTransports',
+                 'p:participant/p:rtps/p:useBuiltinTransports',
+                 'p:participant/p:rtps/p:builtin/p:discovery_config', 'p:data_writer'):
         assert ET.tostring(root.find(path, _NS)) == ET.tostring(whole.find(path, _NS))
 
 
-def test_a_generated_profile_is_written_once_and_the_controller_asks_for_udp_inbound():
-    assert ControllerNode.UDP_INBOUND is True
-    assert getattr(PlantSimulator, 'UDP_INBOUND', False) is False
-    first, second = {}, {}
-    path = runtime.default_dds_profile(first, udp_inbound=True)
-    assert runtime.default_dds_profile(second, udp_inbound=True) == path
-    assert Path(path).read_text() == runtime.dds_profile_text(False, True)
+def test_a_generated_profile_is_written_once():
+    first, second = {'ROS_LOCALHOST_ONLY': '1'}, {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    path = runtime.default_dds_profile(first)
+    assert runtime.default_dds_profile(second) == path
+    assert Path(path).read_text() == runtime.dds_profile_text()
     assert not list(Path(path).parent.glob(f'{Path(path).name}.*'))   # no partial file left
 
 
 @pytest.mark.parametrize('localhost', [False, True])
-def test_a_child_of_a_debc_ros_process_loads_its_own_variant(localhost, tmp_path, monkeypatch):
+def test_a_child_of_a_debc_ros_process_makes_its_own_choice(localhost, tmp_path, monkeypatch):
     # The experiment's monitor chooses its profile, then starts the nodes with its environment:
-    # the controller must still take user data on UDP.
-    parent = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'} if localhost else {}
-    runtime.default_dds_profile(parent)
+    # each node decides again from the user's settings, which the monitor's choice replaced.
+    user = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'} if localhost else {}
+    parent = dict(user)
+    path = runtime.default_dds_profile(parent)
     child = dict(parent)
-    path = runtime.default_dds_profile(child, udp_inbound=True)
-    assert path != parent['FASTRTPS_DEFAULT_PROFILES_FILE']
-    assert Path(path).read_text() == runtime.dds_profile_text(localhost, True)
-    assert child['DEBC_ROS_FASTDDS_PROFILE'] == path
+    assert runtime.default_dds_profile(child) == path
+    assert child == parent
     grandchild = dict(child)
-    assert runtime.default_dds_profile(grandchild) == parent['FASTRTPS_DEFAULT_PROFILES_FILE']
-    # Nor does a child that leaves Fast DDS alone (its own profile in its working directory)
-    # keep the parent's choice.
+    assert runtime.default_dds_profile(grandchild) == path and grandchild == parent
+    # A child that leaves Fast DDS alone (its own profile in its working directory) runs with
+    # the user's settings, not the parent's choice.
     (tmp_path / 'DEFAULT_FASTRTPS_PROFILES.xml').write_text('<profiles/>')
     monkeypatch.chdir(tmp_path)
-    chosen = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'DEBC_ROS_FASTDDS_PROFILE')
     assert runtime.default_dds_profile(child) is None
-    assert child == {k: v for k, v in parent.items() if k not in chosen}
+    assert child == user
+    # And a user's file given in the child wins over the inherited choice.
+    child = dict(parent, FASTRTPS_DEFAULT_PROFILES_FILE='/etc/mine.xml')
+    assert runtime.default_dds_profile(child) is None
+    assert child == parent | {'FASTRTPS_DEFAULT_PROFILES_FILE': '/etc/mine.xml'}
 
 
 def test_without_a_writable_temporary_directory_fast_dds_keeps_its_defaults(tmp_path,
@@ -273,12 +287,14 @@ def test_without_a_writable_temporary_directory_fast_dds_keeps_its_defaults(tmp_
     blocker.write_text('')
     monkeypatch.setattr(tempfile, 'tempdir', str(blocker))
     given = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
-    assert runtime.default_dds_profile(given, udp_inbound=True) is None
+    assert runtime.default_dds_profile(given) is None
     assert given == {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
     # Nor a parent's choice, which was not made for this process.
-    given = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'FASTRTPS_DEFAULT_PROFILES_FILE': '/a',
-             'DEBC_ROS_FASTDDS_PROFILE': '/a'}
-    assert runtime.default_dds_profile(given, udp_inbound=True) is None
+    given = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SYSTEM_DEFAULT', 'FASTRTPS_DEFAULT_PROFILES_FILE':
+             '/a', 'DEBC_ROS_FASTDDS_PROFILE': '/a',
+             'DEBC_ROS_DISCOVERY_RANGE': '{"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", '
+                                         '"ROS_LOCALHOST_ONLY": null}'}
+    assert runtime.default_dds_profile(given) is None
     assert given == {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
 
 

@@ -13,19 +13,21 @@
 # limitations under the License.
 
 """
-What a ROS tool that joins a running loop costs it: `ros2 node list` and `ros2 topic echo`.
+What ROS tools that join a running loop cost it, per kind of tool, transport and range.
 
-The three nodes at their defaults (realtime, 1 kHz); then ``--joins`` times a plain rclpy
-process (Fast DDS's defaults, as ROS command-line tools have) joins for 1 s, one every 2 s:
-``bare`` a node with no endpoints of ours that exits without shutting rclpy down, ``closed``
-the same node destroyed and rclpy shut down before it exits (as ros2cli's tools do), ``echo``
-a bare one that also subscribes ``/joint_states``, ``cpu`` the same interpreter start and 1 s
-of CPU without joining (the CPU's share of the effect). A separate subscriber in this process
-takes every state: the plant's stalls are gaps in the states' stamps (the plant skips the
-ticks it missed); trips, held commands and missed steps come from ``~/status``. The baseline is
-the same loop over an equal window just before, without joins. ``--range`` is the discovery
-range of every process; ``--joiner-profile`` gives the joiners the profile a node of this
-package loads. Prints JSON with each CPU's steal share.
+For each discovery range (``--ranges``) and each transport of the nodes (``--transports``:
+``udp``, the package's profile, UDPv4 only; ``shm``, the profile before it: Fast DDS's shared
+memory with a 30 ms health check beside UDPv4, and under LOCALHOST rmw's own transports) the
+four executables run at their defaults (plant, generator, controller, recorder), and a
+subscriber of this process that was there first takes every state and the plant's status.
+Over a baseline window without joins the nodes' CPU is read from /proc. Then, for each kind of
+joiner, ``--joins`` times one after another, a process of tools/ros_tool.py at Fast DDS's
+defaults (what ros2cli does): a ``/joint_states`` subscriber that closes or is SIGKILLed, ``ros2
+param get`` and ``set`` (the controller's law, smc and debc in turn), a node list, a service call,
+and as a control the same interpreter start with 1 s of CPU and no ROS. Per window: the longest
+gap between states arriving at the subscriber, gaps over 5 ms, stamp gaps (a stalled plant
+integrates what it missed, so stamps stay contiguous unless periods are dropped), and the
+plant's watchdog trips, missed steps, held commands and late ticks. Prints JSON.
 """
 
 import argparse
@@ -37,26 +39,62 @@ import sys
 import tempfile
 import time
 
-from bench_nodes import Process
-from common import claim_domain, steal_seconds
+from bench_nodes import Process, ROOT
+from common import claim_domain, cpu_seconds, steal_seconds
 
-_NODE = ('import rclpy, time\n'
-         'rclpy.init(); node = rclpy.create_node("joiner"); end = time.monotonic() + 1.0\n')
-_SPIN = 'while time.monotonic() < end: rclpy.spin_once(node, timeout_sec=0.05)\n'
-_ECHO = ('from sensor_msgs.msg import JointState\n'
-         'node.create_subscription(JointState, "/joint_states", lambda m: None, 10)\n')
+ROS_TOOL = str(ROOT / 'tools' / 'ros_tool.py')
 JOINERS = {
-    'bare': _NODE + _SPIN,
-    'closed': _NODE + _SPIN + 'node.destroy_node(); rclpy.shutdown()\n',
-    'cpu': ('import rclpy, time\nend = time.monotonic() + 1.0\n'
-            'while time.monotonic() < end: pass\n'),
-    'echo': _NODE + _ECHO + _SPIN,
+    'subscriber': ['topic', 'echo', '/joint_states', '1.0'],
+    'subscriber_killed': ['topic', 'echo', '/joint_states', '1.0', '--kill'],
+    'param_get': ['param', 'get', '/controller', 'controller_type'],
+    'param_set': ['param', 'set', '/controller', 'controller_type', '{law}'],
+    'node_list': ['node', 'list'],
+    'service_call': ['service', 'call', '/plant_simulator/list_parameters',
+                     'rcl_interfaces/srv/ListParameters'],
+    'cpu': None,
 }
+_CPU = 'import rclpy, time\nend = time.monotonic() + 1.0\nwhile time.monotonic() < end: pass\n'
+NODES = ('plant_simulator', 'trajectory_generator', 'controller', 'recorder')
 COUNTERS = ('watchdog_trips', 'held_commands', 'missed_steps', 'late_ticks', 'steps')
+GAP_MS = 5.0
+PERIOD_NS = 1_000_000
+
+# The nodes' profile before the UDP-only one: shared memory (30 ms health check) and UDPv4, or
+# under LOCALHOST only the discovery settings, rmw adding its shared memory and UDP.
+_SHM_TRANSPORTS = """  <transport_descriptors>
+    <transport_descriptor><transport_id>shm</transport_id><type>SHM</type>
+      <healthy_check_timeout_ms>30</healthy_check_timeout_ms></transport_descriptor>
+    <transport_descriptor><transport_id>udp</transport_id><type>UDPv4</type>
+    </transport_descriptor>
+  </transport_descriptors>
+"""
+_SHM_PARTICIPANT = """  <participant profile_name="shm" is_default_profile="true"><rtps>
+{transports}    <builtin><discovery_config>
+      <leaseAnnouncement><sec>1</sec><nanosec>0</nanosec></leaseAnnouncement>
+      <initialAnnouncements><count>10</count>
+        <period><sec>0</sec><nanosec>100000000</nanosec></period></initialAnnouncements>
+    </discovery_config></builtin>
+  </rtps></participant>
+  <data_writer profile_name="w" is_default_profile="true"><times>
+    <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
+  </times></data_writer>
+"""
+_USE_SHM = """    <userTransports><transport_id>shm</transport_id><transport_id>udp</transport_id>
+    </userTransports><useBuiltinTransports>false</useBuiltinTransports>
+"""
+
+
+def shm_profile(directory: Path, localhost: bool) -> Path:
+    body = _SHM_PARTICIPANT.format(transports='' if localhost else _USE_SHM)
+    path = directory / f'shm-{"localhost" if localhost else "default"}.xml'
+    path.write_text('<?xml version="1.0" encoding="UTF-8"?>\n<profiles xmlns="http://www.'
+                    'eprosima.com/XMLSchemas/fastRTPS_Profiles">\n'
+                    + ('' if localhost else _SHM_TRANSPORTS) + body + '</profiles>\n')
+    return path
 
 
 class Observer:
-    """Every state's stamp and the newest plant status, from a node of this process."""
+    """Arrival time and stamp of every state, and the newest plant status, in this process."""
 
     def __init__(self) -> None:
         import rclpy
@@ -66,101 +104,154 @@ class Observer:
 
         from debc_ros import contract
         from debc_ros.nodes.conversions import header_stamp_ns, stamped_from_msg
-        rclpy.init()
-        self.node = rclpy.create_node('bench_join')
-        self.stamps: list[int] = []
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node('bench_join', context=self.context)
+        self.arrivals: list[tuple[float, int]] = []
         self.status: dict = {}
         self.node.create_subscription(
             JointState, contract.JOINT_STATES,
-            lambda data: self.stamps.append(header_stamp_ns(data)), 1000, raw=True)
+            lambda data: self.arrivals.append((time.monotonic(), header_stamp_ns(data))), 1000,
+            raw=True)
         self.node.create_subscription(
             Float64MultiArray, contract.PLANT_STATUS,
             lambda msg: self.status.update(stamped_from_msg(msg).as_dict()), 10)
-        self.executor = EventsExecutor()
+        self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
 
     def spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.05)
+            self.executor.spin_once(timeout_sec=0.01)
 
     def window(self, during) -> dict:
-        """Counters and the longest stamp gap while during(self) runs (it spins this node)."""
-        before, first = dict(self.status), len(self.stamps)
-        steal0 = steal_seconds()
-        start = time.monotonic()
-        during(self)
+        """Counters and gaps while during(self) runs (it spins this node)."""
+        before, first = dict(self.status), len(self.arrivals)
+        steal0, start = steal_seconds(), time.monotonic()
+        extra = during(self) or {}
         elapsed = time.monotonic() - start
         steal1 = steal_seconds()
-        stamps = self.stamps[first:]
-        gaps = [(b - a) / 1e6 for a, b in zip(stamps, stamps[1:])]
+        seen = self.arrivals[first:]
+        gaps = [(b[0] - a[0]) * 1e3 for a, b in zip(seen, seen[1:])]
         result = {name: int(self.status.get(name, 0) - before.get(name, 0)) for name in COUNTERS}
-        result.update({'seconds': round(elapsed, 2), 'states_seen': len(stamps),
-                       'longest_stamp_gap_ms': round(max(gaps, default=0.0), 1),
-                       'stamp_gaps_over_50_ms': sum(g > 50.0 for g in gaps),
-                       'steal_share': {str(c): round((steal1[c] - steal0[c]) / elapsed, 4)
-                                       for c in steal0}})
+        result.update({'seconds': round(elapsed, 1), 'states_seen': len(seen),
+                       'longest_arrival_gap_ms': round(max(gaps, default=0.0), 1),
+                       f'arrival_gaps_over_{GAP_MS:g}_ms': sum(g > GAP_MS for g in gaps),
+                       'stamp_gaps': sum(b[1] - a[1] != PERIOD_NS
+                                         for a, b in zip(seen, seen[1:])),
+                       'steal_share': round(sum(steal1[c] - steal0[c] for c in steal0)
+                                            / elapsed / len(steal0), 4),
+                       **extra})
         return result
 
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.context.try_shutdown()
 
-def one_run(directory: Path, joiner: str, joins: int, joiner_env: dict) -> dict:
-    nodes = [Process.node(module, directory) for module in
-             ('plant_simulator', 'trajectory_generator', 'controller')]
+
+def joins(kind: str, count: int, env: dict):
+    """Run count joiners of kind one after another, spinning the observer meanwhile."""
+    def during(observer: Observer) -> dict:
+        failures = []
+        for i in range(count):
+            if JOINERS[kind] is None:
+                command = [sys.executable, '-c', _CPU]
+            else:
+                command = [sys.executable, ROS_TOOL,
+                           *(a.format(law=('smc', 'debc')[i % 2]) for a in JOINERS[kind])]
+            process = subprocess.Popen(command, env=env, stdout=subprocess.PIPE,
+                                       stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+            deadline = time.monotonic() + 30.0
+            while process.poll() is None and time.monotonic() < deadline:
+                observer.spin(0.05)
+            if process.poll() is None:
+                process.kill()
+            out = process.communicate()[0].strip().splitlines()
+            killed = kind == 'subscriber_killed' and process.returncode == -9
+            if process.returncode != 0 and not killed:
+                failures.append(f'{process.returncode}: {out[-1] if out else ""}')
+            observer.spin(0.5)
+        return {'joins': count, 'tool_failures': failures}
+    return during
+
+
+def one_loop(directory: Path, localhost: bool, transport: str, count: int, kinds: list[str],
+             baseline_s: float) -> dict:
+    env = dict(os.environ)
+    for name in ('FASTRTPS_DEFAULT_PROFILES_FILE', 'DEBC_ROS_FASTDDS_PROFILE',
+                 'DEBC_ROS_DISCOVERY_RANGE', 'ROS_LOCALHOST_ONLY'):
+        env.pop(name, None)
+    if localhost:
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    else:
+        env.pop('ROS_AUTOMATIC_DISCOVERY_RANGE', None)
+    tools_env = dict(env)     # ROS tools at Fast DDS's defaults
+    nodes_env = dict(env)
+    if transport == 'shm':
+        nodes_env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(shm_profile(directory, localhost))
+    saved = dict(os.environ)
+    os.environ.clear()
+    os.environ.update(nodes_env)
+    try:
+        nodes = {m: Process.node(m, directory, args=('-o', str(directory / f'bag-{transport}'))
+                                 if m == 'recorder' else ()) for m in NODES}
+    finally:
+        os.environ.clear()
+        os.environ.update(tools_env)
     observer = Observer()
     try:
-        deadline = time.monotonic() + 30.0
+        deadline = time.monotonic() + 60.0
         while observer.status.get('steps', 0) < 3000:
             if time.monotonic() > deadline:
-                return {'error': 'the loop did not run within 30 s'}
+                return {'error': 'the loop did not run within 60 s'}
             observer.spin(0.1)
-
-        def join(obs: Observer) -> None:
-            for _ in range(joins):
-                process = subprocess.Popen([sys.executable, '-c', JOINERS[joiner]],
-                                           env=joiner_env, stdout=subprocess.DEVNULL,
-                                           stderr=subprocess.DEVNULL)
-                obs.spin(2.0)
-                process.wait()
-        baseline = observer.window(lambda obs: obs.spin(2.0 * joins))
-        joined = observer.window(join)
+        cpu_before = {m: cpu_seconds(p.popen.pid) for m, p in nodes.items()}
+        started = time.monotonic()
+        baseline = observer.window(lambda obs: obs.spin(baseline_s))
+        elapsed = time.monotonic() - started
+        cpu = {m: round((cpu_seconds(p.popen.pid) - cpu_before[m]) / elapsed, 3)
+               for m, p in nodes.items()}
+        cpu['total'] = round(sum(cpu.values()), 3)
+        joined = {kind: observer.window(joins(kind, count, tools_env)) for kind in kinds}
     finally:
-        codes = [p.stop() for p in nodes]
-        observer.executor.shutdown()
-        observer.node.destroy_node()
-        import rclpy
-        rclpy.shutdown()
-    return {'baseline': baseline, 'joined': joined, 'exit_codes': codes}
+        codes = {m: p.stop() for m, p in nodes.items()}
+        observer.close()
+        os.environ.clear()
+        os.environ.update(saved)
+    return {'cpu_cores': cpu, 'baseline': baseline, 'joined': joined, 'exit_codes': codes}
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--joiner', choices=sorted(JOINERS), default='bare')
-    parser.add_argument('--joins', type=int, default=8)
-    parser.add_argument('--range', choices=('localhost', 'default'), default='localhost',
-                        help='discovery range of every process (ROS_AUTOMATIC_DISCOVERY_RANGE)')
-    parser.add_argument('--joiner-profile', action='store_true',
-                        help='joiners load the Fast DDS profile a node of this package would')
+    parser.add_argument('--joins', type=int, default=20, help='joins of each kind')
+    parser.add_argument('--joiners', default=','.join(JOINERS),
+                        help=f'comma-separated kinds, of {", ".join(JOINERS)}')
+    parser.add_argument('--ranges', default='localhost,default',
+                        help='discovery ranges of every process: localhost, default')
+    parser.add_argument('--transports', default='udp,shm',
+                        help="the nodes' transports: udp (the package's), shm (before)")
+    parser.add_argument('--baseline', type=float, default=10.0,
+                        help='s without joins, over which CPU is measured')
     args = parser.parse_args(argv)
+    kinds = args.joiners.split(',')
+    unknown = set(kinds) - set(JOINERS)
+    if unknown:
+        parser.error(f'unknown joiners: {", ".join(sorted(unknown))}')
     domain, _lock = claim_domain()
     os.environ['ROS_DOMAIN_ID'] = str(domain)
-    if args.range == 'localhost':
-        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    else:
-        os.environ.pop('ROS_AUTOMATIC_DISCOVERY_RANGE', None)
-    for name in ('FASTRTPS_DEFAULT_PROFILES_FILE', 'DEBC_ROS_FASTDDS_PROFILE'):
-        os.environ.pop(name, None)     # each node chooses its own; joiners keep the defaults
-    joiner_env = dict(os.environ)
-    if args.joiner_profile:
-        from debc_ros.nodes.runtime import default_dds_profile
-        default_dds_profile(joiner_env)
-        joiner_env.pop('DEBC_ROS_FASTDDS_PROFILE', None)   # as a user would export it
+    loops = []
     with tempfile.TemporaryDirectory(prefix='bench_join_') as tmp:
-        result = one_run(Path(tmp), args.joiner, args.joins, joiner_env)
-    print(json.dumps({'benchmark': 'join', 'domain': domain, 'range': args.range,
-                      'joiner': args.joiner, 'joins': args.joins,
-                      'joiner_profile': joiner_env.get('FASTRTPS_DEFAULT_PROFILES_FILE'),
-                      **result}, indent=1))
-    return 0 if result.get('exit_codes') == [0, 0, 0] else 1
+        for scope in args.ranges.split(','):
+            for transport in args.transports.split(','):
+                result = one_loop(Path(tmp), scope == 'localhost', transport, args.joins, kinds,
+                                  args.baseline)
+                loops.append({'range': scope, 'transport': transport, **result})
+                print(json.dumps(loops[-1]), file=sys.stderr, flush=True)
+    print(json.dumps({'benchmark': 'join', 'domain': domain, 'joins': args.joins,
+                      'loops': loops}, indent=1))
+    return 0 if all(set(loop.get('exit_codes', {1: 1}).values()) == {0} for loop in loops) \
+        else 1
 
 
 if __name__ == '__main__':

@@ -22,7 +22,7 @@ destroyed and rclpy shut down before the exit) and prints what ros2cli prints::
     ros_tool.py param set NODE NAME VALUE     # VALUE parsed as YAML, as ros2 param set does
     ros_tool.py param get NODE NAME
     ros_tool.py node list                     # the graph after discovery (--spin-time s)
-    ros_tool.py service call SERVICE          # a std_srvs/srv/Trigger service
+    ros_tool.py service call SERVICE TYPE     # TYPE: std_srvs/srv/Trigger, ...
     ros_tool.py topic echo TOPIC SECONDS      # a sensor_msgs/JointState subscriber
     ros_tool.py topic echo TOPIC SECONDS --kill   # the same, then SIGKILL instead of a close
 
@@ -90,18 +90,20 @@ def _node_list(node: Node, args) -> int:
 
 
 def _service_call(node: Node, args) -> int:
-    from std_srvs.srv import Trigger
-    client = node.create_client(Trigger, args.service)
+    import importlib
+    package, kind, name = args.type.split('/')
+    srv = getattr(importlib.import_module(f'{package}.{kind}'), name)
+    client = node.create_client(srv, args.service)
     if not client.wait_for_service(timeout_sec=WAIT):
         print(f'service {args.service} not available')
         return 1
-    future = client.call_async(Trigger.Request())
+    future = client.call_async(srv.Request())
     rclpy.spin_until_future_complete(node, future, timeout_sec=WAIT)
     if not future.done():
         print('no response')
         return 1
     print(future.result())
-    return 0 if future.result().success else 1
+    return 0 if getattr(future.result(), 'success', True) else 1
 
 
 def _topic_echo(node: Node, args) -> int:
@@ -136,6 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     p = commands.add_parser('service').add_subparsers(dest='verb', required=True)
     p = p.add_parser('call')
     p.add_argument('service')
+    p.add_argument('type', help='for example std_srvs/srv/Trigger')
     p.set_defaults(run=_service_call)
     p = commands.add_parser('topic').add_subparsers(dest='verb', required=True).add_parser('echo')
     p.add_argument('topic')

@@ -171,6 +171,7 @@ def nodes(tmp_path):
         started.append(process)
         return process
 
+    start.started = started
     yield start
     for process in started:
         process.close()

@@ -230,7 +230,7 @@ _PLAIN_PROFILE = """<?xml version="1.0" encoding="UTF-8"?>
 
 @pytest.mark.parametrize('discovery', ['LOCALHOST', None], ids=['localhost', 'default_range'])
 def test_a_node_uses_no_shared_memory_unless_the_user_gives_a_profile(nodes, probe, tmp_path,
-                                                                     discovery):
+                                                                      discovery):
     # A node that opens another process's shared-memory port can sleep 333 ms in its health
     # check, every publisher stopped (eProsima/Fast-DDS#6535, debc_ros/nodes/fastdds.xml): the
     # nodes have no shared-memory transport, under both ranges, and so map no Fast DDS segment

@@ -157,3 +157,44 @@ def test_runtime_parameters_of_the_plant_act_when_set_from_another_process(nodes
     assert warned.message == 'command timeout: zero current'
     values = {kv.key: kv.value for kv in warned.values}
     assert values['timeout_action'] == 'zero' and values['braking'] == '0'
+
+
+# What ros2cli does to a running graph, in the order a user might: each joins as a new
+# participant at Fast DDS's defaults (shared memory and UDP) and leaves.
+JOINS = [('param', 'set', '/controller', 'controller_type', 'smc'),
+         ('topic', 'echo', '/joint_states', '0.5'),
+         ('node', 'list'),
+         ('param', 'get', '/controller', 'controller_type'),
+         ('service', 'call', '/plant_simulator/list_parameters',
+          'rcl_interfaces/srv/ListParameters'),
+         ('topic', 'echo', '/joint_states', '0.5', '--kill'),
+         ('param', 'set', '/controller', 'controller_type', 'debc')]
+
+
+def test_ros_tools_joining_a_realtime_loop_do_not_stall_it(nodes, probe):
+    # A joiner's shared-memory port used to stall the node that first sent to it for 333 ms
+    # (eProsima/Fast-DDS#6535): the plant then tripped its watchdog, as it does for any stall
+    # of its own over command_timeout. The nodes talk UDP only, so they never open such a port.
+    plant, controller, status = start_loop(nodes, probe, command_timeout=COMMAND_TIMEOUT)
+    generator = next(p for p in nodes.started if p.module == 'trajectory_generator')
+    before = status_of(status)
+    outputs = []
+    for round_ in range(2):
+        for args in JOINS:
+            done = ros_tool(*args)
+            killed = '--kill' in args and done.returncode == -signal.SIGKILL
+            assert done.returncode == 0 or killed, (args, done.stdout, done.stderr)
+            outputs.append((args, done.stdout.strip().splitlines()[-1:]))
+    assert [out for args, out in outputs if args[:2] == ('param', 'get')] == [['smc']] * 2
+    node_list = next(out for args, out in outputs if args[0] == 'node')
+    assert node_list, outputs
+    count = len(status)
+    wait_until(lambda: len(status) > count + 3, 10.0, 'the status after the joins')
+    after = status_of(status)
+    changed = {name: after[name] - before[name]
+               for name in ('watchdog_trips', 'missed_steps', 'steps')}
+    print(f'{len(outputs)} joins: {changed}')
+    assert after['state'] == harness.RUNNING
+    assert changed['watchdog_trips'] == 0 and changed['missed_steps'] == 0, changed
+    for process in (plant, controller, generator):
+        assert process.fastdds_shm_segments() == [], (process.module, process.log())

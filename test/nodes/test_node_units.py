@@ -205,7 +205,8 @@ def test_the_fast_dds_profile_is_udp_only_with_faster_discovery():
     # only the user transports when the built-in ones are off.
     import xml.etree.ElementTree as ET
     root = ET.parse(runtime.FASTDDS_PROFILE).getroot()
-    declared = [(d.findtext('p:transport_id', namespaces=_NS), d.findtext('p:type', namespaces=_NS))
+    declared = [(d.findtext('p:transport_id', namespaces=_NS),
+                 d.findtext('p:type', namespaces=_NS))
                 for d in root.iterfind('p:transport_descriptors/p:transport_descriptor', _NS)]
     assert [kind for _, kind in declared] == ['UDPv4']
     (participant,) = root.iterfind('p:participant', _NS)

@@ -19,7 +19,8 @@ Each of ``--runs`` runs starts ``plant_simulator``, ``trajectory_generator``, ``
 ``recorder -o BAG`` as ``ros2 run`` would (the console scripts, or with ``--scripts`` the
 executables of a colcon workspace, which are what ``ros2 run`` starts), plus one more
 process: a plain rclpy 1 kHz ``/joint_states`` subscriber (SingleThreadedExecutor, Fast DDS
-at its own defaults unless ``--watcher-profile``, unpinned). After ``--settle`` s it takes the
+at its own defaults unless ``--watcher-profile``, unpinned), from the start or joining
+``--watcher-delay`` s later. After ``--settle`` s it takes the
 four processes' CPU from /proc over ``--window`` s, then stops everything with SIGINT. From the
 bag, over the same last ``--window`` s: held commands, late ticks and missed steps of the
 plant's status, commands the controller withheld, watchdog trips of the whole run; and
@@ -192,14 +193,16 @@ def one_run(directory: Path, scripts: Path, args: argparse.Namespace) -> dict:
     nodes = {name: Process([str(scripts / name), *arguments.get(name, [])],
                            directory / f'{name}.log')
              for name in EXECUTABLES}
+    # The watcher joins the running loop after --watcher-delay s (a ROS tool started mid-run).
+    time.sleep(args.watcher_delay)
     watcher = subprocess.Popen([sys.executable, '-c', WATCHER,
-                                str(args.settle + args.window + 2.0)],
+                                str(args.settle - args.watcher_delay + args.window + 2.0)],
                                env=watcher_env, stdout=subprocess.PIPE, text=True,
                                start_new_session=True)
     sampler = StealSampler()
     sampler.start()
     try:
-        time.sleep(args.settle)
+        time.sleep(args.settle - args.watcher_delay)
         before = {name: cpu_seconds(p.popen.pid) for name, p in nodes.items()}
         start = time.monotonic()
         time.sleep(args.window)
@@ -242,6 +245,9 @@ def main(argv=None) -> int:
     parser.add_argument('--window', type=float, default=15.0, help='s measured in each run')
     parser.add_argument('--watcher-profile', action='store_true',
                         help="give the watcher the nodes' Fast DDS profile (docs/nodes.md)")
+    parser.add_argument('--watcher-delay', type=float, default=0.0,
+                        help='s after the nodes start before the watcher joins (at most '
+                        '--settle)')
     parser.add_argument('--localhost', action='store_true',
                         help='ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST instead of the default')
     parser.add_argument('--scripts', type=Path, default=None,
@@ -254,6 +260,8 @@ def main(argv=None) -> int:
     parser.add_argument('--keep', type=Path, default=None,
                         help='keep the bags and logs of each run under this directory')
     args = parser.parse_args(argv)
+    if not 0.0 <= args.watcher_delay <= args.settle:
+        parser.error('--watcher-delay must be in [0, --settle]')
     scripts = (args.scripts or Path(sysconfig.get_path('scripts'))).resolve()
     unknown = {item.partition(':')[0] for item in args.param} - set(EXECUTABLES)
     if unknown:
@@ -278,7 +286,8 @@ def main(argv=None) -> int:
             directory = Path(args.keep or tmp, f'run{k}')
             directory.mkdir(parents=True)
             runs.append(one_run(directory, scripts, args))
-    print(json.dumps({'machine': machine, 'settle_s': args.settle, 'window_s': args.window,
+    print(json.dumps({'machine': machine, 'settle_s': args.settle,
+                      'watcher_delay_s': args.watcher_delay, 'window_s': args.window,
                       'watcher_profile': args.watcher_profile, 'localhost': args.localhost,
                       'scripts': str(scripts), 'parameters': args.param,
                       'runs': runs, 'done_when': verdict(runs)}, indent=1))

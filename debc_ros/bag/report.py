@@ -171,8 +171,7 @@ def write_report(out_dir: Path, runs: list[RunSummary], title: str,
             lines.append(f'| {r.title} | {r.case} | {source} | ' + ' | '.join(cells) + ' |')
     lines += ['', '## Claims of section 5', '', '| claim | verdict | why |', '|---|---|---|']
     for v in verdicts:
-        lines.append(f'| ({v.claim}) {CLAIMS[v.claim]} | '
-                     f'{"holds" if v.holds else "does not hold"} | {v.reason} |')
+        lines.append(f'| ({v.claim}) {CLAIMS[v.claim]} | {v.text} | {v.reason} |')
     preset_verdicts = {}
     for preset in dict.fromkeys(r.preset for r in runs if r.preset):
         mixed = {**results, **{(r.controller, r.case): r.metrics for r in runs
@@ -181,8 +180,7 @@ def write_report(out_dir: Path, runs: list[RunSummary], title: str,
         lines += ['', f'With the {preset} presets (a law without one keeps its default):', '',
                   '| claim | verdict | why |', '|---|---|---|']
         for v in preset_verdicts[preset]:
-            lines.append(f'| ({v.claim}) | {"holds" if v.holds else "does not hold"} | '
-                         f'{v.reason} |')
+            lines.append(f'| ({v.claim}) | {v.text} | {v.reason} |')
     lines += ['', 'docs/reproduction.md repeats these verdicts at lower sample rates with the '
               'offline simulator.', '']
     overlays = overlay_figures(out_dir, runs)

@@ -50,6 +50,14 @@ class Verdict:
     claim: str
     holds: bool
     reason: str
+    #: False when a run the claim compares was not made: the claim is then not judged.
+    judged: bool = True
+
+    @property
+    def text(self) -> str:
+        if not self.judged:
+            return 'not judged'
+        return 'holds' if self.holds else 'does not hold'
 
 
 CLAIMS = {
@@ -58,6 +66,15 @@ CLAIMS = {
     'c1': 'DEBC gives a smaller tracking error than adaptive and SMC (disturbed case)',
     'c2': 'DEBC gives a smaller control signal than adaptive and SMC (disturbed case)',
     'c3': 'DEBC gives a smoother control signal than adaptive and SMC (disturbed case)',
+}
+
+
+# The runs, (controller, case), each claim compares.
+NEEDS = {
+    'a': (('adaptive', 'nominal'), ('adaptive', 'disturbed')),
+    'b': (('smc', 'disturbed'), ('debc', 'disturbed')),
+    **{claim: (('debc', 'disturbed'), ('adaptive', 'disturbed'), ('smc', 'disturbed'))
+       for claim in ('c1', 'c2', 'c3')},
 }
 
 
@@ -74,7 +91,20 @@ def _pair(m: Metrics | None, key: str) -> tuple[float, float]:
 
 
 def judge(results: Mapping[tuple[str, str], Metrics | None]) -> list[Verdict]:
-    """Apply the claims to metrics keyed by (controller, case); None means the run failed."""
+    """
+    Apply the claims to metrics keyed by (controller, case); None means the run failed.
+
+    A claim that compares a run missing from results is not judged: a failed run counts as
+    infinitely bad, a run that was not made as nothing.
+    """
+    return [v if all(k in results for k in NEEDS[v.claim]) else
+            Verdict(v.claim, False, 'not judged: ' + ', '.join(
+                f'{law} {case}' for law, case in NEEDS[v.claim] if (law, case) not in results)
+                + ' not run', judged=False)
+            for v in _judge_all(results)]
+
+
+def _judge_all(results: Mapping[tuple[str, str], Metrics | None]) -> list[Verdict]:
     out = []
     an, ad = _err(results.get(('adaptive', 'nominal'))), _err(results.get(('adaptive',
                                                                            'disturbed')))

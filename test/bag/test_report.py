@@ -202,8 +202,7 @@ def test_report_text_in_full(tmp_path):
         '1031 |',
         '| adaptive | nominal | ROS | failed: timeout |' + '  |' * 7,
         '', '## Claims of section 5', '', '| claim | verdict | why |', '|---|---|---|',
-        *[f'| ({v.claim}) {CLAIMS[v.claim]} | {"holds" if v.holds else "does not hold"} | '
-          f'{v.reason} |' for v in verdicts],
+        *[f'| ({v.claim}) {CLAIMS[v.claim]} | {v.text} | {v.reason} |' for v in verdicts],
         '', 'docs/reproduction.md repeats these verdicts at lower sample rates with the offline '
         'simulator.', '', '## Runs', '',
         '### smc, disturbed', '', 'Bag: `smc/bag`', '', '![smc disturbed inputs](smc/inputs.png)',
@@ -327,8 +326,7 @@ def test_preset_verdicts_overlays_and_switches_in_full(tmp_path):
     mixed = {**ROS, ('smc', 'disturbed'): fair}
     start = lines.index('With the fair presets (a law without one keeps its default):')
     expected = ['', '| claim | verdict | why |', '|---|---|---|',
-                *[f'| ({v.claim}) | {"holds" if v.holds else "does not hold"} | {v.reason} |'
-                  for v in judge(mixed)], '']
+                *[f'| ({v.claim}) | {v.text} | {v.reason} |' for v in judge(mixed)], '']
     assert lines[start + 1:start + 1 + len(expected)] == expected
     assert {'holds', 'does not hold'} <= {line.split(' | ')[1] for line in expected[3:-1]}
     overlaid = lines.index('## Every controller overlaid')

@@ -84,6 +84,24 @@ def test_metrics_on_known_signals():
     assert set(m.as_dict()) >= {'rms_error_phi', 'rms_error_ell', 'chattering_steady_phi'}
 
 
+def test_the_steady_window_begins_at_the_sample_at_t_transient_exactly():
+    # Samples at 0, 0.25, ... 2 s: the one at t0 + transient = 1.0 s is the window's first.
+    t = np.arange(9) * 0.25
+    err = np.array([8.0, 8.0, 8.0, 8.0, 3.0, 0.0, 0.0, 0.0, 0.0])
+    u = np.column_stack([np.array([9.0, 9.0, 9.0, 5.0, 1.0, 1.0, 1.0, 1.0, 1.0]), np.zeros(9)])
+    q = np.column_stack([err, np.zeros(9)])
+    m = compute_metrics(t, q, np.zeros((9, 2)), u, transient=1.0)
+    assert m.rms_error_steady[0] == math.sqrt(9.0 / 5.0)
+    assert m.max_error_steady[0] == 3.0
+    assert m.max_input_steady[0] == 1.0
+    assert m.rms_input_steady[0] == 1.0
+    # Variation inside the window only: from 1.0 s on the input is constant.
+    assert m.chattering_steady[0] == 0.0
+    # The same with the time base shifted: the window starts at t[0] + transient.
+    shifted = compute_metrics(t + 10.0, q, np.zeros((9, 2)), u, transient=1.0)
+    assert shifted.rms_error_steady == m.rms_error_steady
+
+
 def test_metrics_refuse_non_finite():
     t = np.arange(3.0)
     bad = np.array([[0.0, 0.0], [np.nan, 0.0], [0.0, 0.0]])

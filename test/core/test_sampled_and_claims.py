@@ -96,8 +96,23 @@ def test_claim_c2_does_not_hold_the_input_is_set_by_the_arm(at_1khz):
 
 
 def test_judge_treats_failed_runs_as_infinitely_bad():
-    verdicts = {v.claim: v for v in judge({('adaptive', 'nominal'): None})}
-    assert not verdicts['a'].holds
+    verdicts = {v.claim: v for v in judge({('adaptive', 'nominal'): None,
+                                           ('adaptive', 'disturbed'): _m((1.0, 1.0))})}
+    assert not verdicts['a'].holds and verdicts['a'].judged
+    assert verdicts['a'].text == 'does not hold' and 'inf rad' in verdicts['a'].reason
+
+
+def test_a_claim_whose_runs_were_not_all_made_is_not_judged():
+    # experiment --controller debc --case disturbed runs one law: no claim compares it alone.
+    verdicts = {v.claim: v for v in judge({('debc', 'disturbed'): _m()})}
+    assert {c: v.text for c, v in verdicts.items()} == dict.fromkeys(verdicts, 'not judged')
+    assert verdicts['a'].reason == 'not judged: adaptive nominal, adaptive disturbed not run'
+    assert verdicts['b'].reason == 'not judged: smc disturbed not run'
+    assert verdicts['c1'].reason == 'not judged: adaptive disturbed, smc disturbed not run'
+    assert not any(v.holds for v in verdicts.values())
+    # With every run a claim needs (one of them failed), it is judged.
+    some = judge({('debc', 'disturbed'): _m(), ('smc', 'disturbed'): None})
+    assert [v.judged for v in some] == [False, True, False, False, False]
 
 
 def _m(err=(0.01, 0.01), rms_u=(100.0, 100.0), var=(500.0, 500.0)):

@@ -194,8 +194,9 @@ def one_loop(directory: Path, localhost: bool, transport: str, count: int, kinds
     os.environ.clear()
     os.environ.update(nodes_env)
     try:
-        nodes = {m: Process.node(m, directory, args=('-o', str(directory / f'bag-{transport}'))
-                                 if m == 'recorder' else ()) for m in NODES}
+        bag = directory / f'bag-{"localhost" if localhost else "default"}-{transport}'
+        nodes = {m: Process.node(m, directory, args=('-o', str(bag)) if m == 'recorder' else ())
+                 for m in NODES}
     finally:
         os.environ.clear()
         os.environ.update(tools_env)

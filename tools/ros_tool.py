@@ -23,7 +23,7 @@ destroyed and rclpy shut down before the exit) and prints what ros2cli prints::
     ros_tool.py param get NODE NAME
     ros_tool.py node list                     # the graph after discovery (--spin-time s)
     ros_tool.py service call SERVICE TYPE     # TYPE: std_srvs/srv/Trigger, ...
-    ros_tool.py topic echo TOPIC SECONDS      # a sensor_msgs/JointState subscriber
+    ros_tool.py topic echo TOPIC SECONDS      # JointState, SECONDS from the first message
     ros_tool.py topic echo TOPIC SECONDS --kill   # the same, then SIGKILL instead of a close
 
 Exit status 0 on success, 1 when the node or service was not found or refused the request.
@@ -107,11 +107,15 @@ def _service_call(node: Node, args) -> int:
 
 
 def _topic_echo(node: Node, args) -> int:
+    """Wait for the first message, as ros2 topic echo does, then take messages for seconds."""
     from sensor_msgs.msg import JointState
     received = []
     node.create_subscription(JointState, args.topic, received.append, 10)
+    end = time.monotonic() + WAIT
+    while time.monotonic() < end and not received:
+        rclpy.spin_once(node, timeout_sec=0.05)
     end = time.monotonic() + args.seconds
-    while time.monotonic() < end:
+    while received and time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.05)
     print(f'{len(received)} messages')
     if args.kill:

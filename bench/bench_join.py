@@ -27,7 +27,9 @@ param get`` and ``set`` (the controller's law, smc and debc in turn), a node lis
 and as a control the same interpreter start with 1 s of CPU and no ROS. Per window: the longest
 gap between states arriving at the subscriber, gaps over 5 ms, stamp gaps (a stalled plant
 integrates what it missed, so stamps stay contiguous unless periods are dropped), and the
-plant's watchdog trips, missed steps, held commands and late ticks. Prints JSON.
+plant's watchdog trips, missed steps, held commands and late ticks, and from the controller's
+telemetry the longest time between two of its law steps and the commands it withheld (too late
+for their period). Prints JSON.
 """
 
 import argparse
@@ -103,7 +105,7 @@ class Observer:
         from std_msgs.msg import Float64MultiArray
 
         from debc_ros import contract
-        from debc_ros.nodes.conversions import header_stamp_ns, stamped_from_msg
+        from debc_ros.nodes.conversions import header_stamp_ns, stamped_from_msg, window_from_msg
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node('bench_join', context=self.context)
@@ -116,6 +118,15 @@ class Observer:
         self.node.create_subscription(
             Float64MultiArray, contract.PLANT_STATUS,
             lambda msg: self.status.update(stamped_from_msg(msg).as_dict()), 10)
+        # The controller's own record: the time between its law steps and what it withheld.
+        self.periods: list[float] = []
+        self.withheld = 0.0
+
+        def on_telemetry(msg) -> None:
+            columns, rows = window_from_msg(msg)
+            self.periods.extend(rows[:, columns.index('period')].tolist())
+            self.withheld = float(rows[-1, columns.index('withheld')])
+        self.node.create_subscription(Float64MultiArray, contract.TELEMETRY, on_telemetry, 100)
         self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
 
@@ -127,6 +138,7 @@ class Observer:
     def window(self, during) -> dict:
         """Counters and gaps while during(self) runs (it spins this node)."""
         before, first = dict(self.status), len(self.arrivals)
+        periods, withheld = len(self.periods), self.withheld
         steal0, start = steal_seconds(), time.monotonic()
         extra = during(self) or {}
         elapsed = time.monotonic() - start
@@ -139,6 +151,9 @@ class Observer:
                        f'arrival_gaps_over_{GAP_MS:g}_ms': sum(g > GAP_MS for g in gaps),
                        'stamp_gaps': sum(b[1] - a[1] != PERIOD_NS
                                          for a, b in zip(seen, seen[1:])),
+                       'longest_controller_period_ms': round(
+                           max(self.periods[periods:], default=0.0) * 1e3, 1),
+                       'withheld_commands': int(self.withheld - withheld),
                        'steal_share': round(sum(steal1[c] - steal0[c] for c in steal0)
                                             / elapsed / len(steal0), 4),
                        **extra})

@@ -173,11 +173,11 @@ JOINS = [('param', 'set', '/controller', 'controller_type', 'smc'),
 
 def test_ros_tools_joining_a_realtime_loop_do_not_stall_it(nodes, probe):
     # A joiner's shared-memory port used to stall the node that first sent to it for 333 ms
-    # (eProsima/Fast-DDS#6535): bench_join.py saw the subscriber's states stop for 334-336 ms
-    # and the watchdog trip 14-20 times in 70 joins. The nodes talk UDP only, so they never
+    # (eProsima/Fast-DDS#6535): bench_join.py saw the subscriber's states stop for 334-345 ms
+    # and the watchdog trip 7-29 times in 140 joins. The nodes talk UDP only, so they never
     # open such a port: they map no Fast DDS shared memory, and no gap in the states comes near
-    # a third of a second (over UDP the longest in 280 bench joins was 158 ms). Trips are
-    # reported, not asserted: a few joins in 70 still trip it on these 2 cores (docs/nodes.md).
+    # a third of a second (over UDP the longest in 840 bench joins was 158 ms). Trips are
+    # reported, not asserted: 1-2 joins in 140 still trip it on these 2 cores (docs/nodes.md).
     states = probe.subscribe('/joint_states', JointState)
     plant, controller, status = start_loop(nodes, probe, command_timeout=COMMAND_TIMEOUT)
     generator = next(p for p in nodes.started if p.module == 'trajectory_generator')

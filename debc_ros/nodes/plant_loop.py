@@ -86,6 +86,10 @@ class Update:
     disturbance: list[tuple[float, float, float]] = field(default_factory=list)
     # New states of the watchdog/fault machine, in order, with a log text each.
     events: list[tuple[PlantState, str]] = field(default_factory=list)
+    # status() as each state left within the call stood when it was left (a watchdog trip and
+    # its recovery can fall in one call when the plant catches up): published in order, so no
+    # state goes unreported.
+    passed: list[tuple[float, ...]] = field(default_factory=list)
     # on_command: the command was taken (not discarded after a reset).
     accepted: bool = False
 
@@ -253,6 +257,8 @@ class PlantLoop:
         self.latched = self._next_input(now, out)
 
     def _set(self, state: PlantState, text: str, out: Update) -> None:
+        if out.events:
+            out.passed.append(self.status())
         self.state = state
         out.events.append((state, text))
 

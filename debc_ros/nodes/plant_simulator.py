@@ -363,6 +363,9 @@ class PlantSimulator(SetupNode):
                 log.info(text)
         if out.events:
             self._publish_window()
+            for status in out.passed:
+                self._publish_status(status)
+                self._diagnostics.publish(self._diagnostic_status(status))
             self._publish_status()
             self._diagnostics.publish()
 
@@ -439,25 +442,26 @@ class PlantSimulator(SetupNode):
             self.destroy_timer(self._pace_timer)
             self._pace_timer = None
 
-    def _diagnostic_status(self) -> tuple[bytes, str, dict]:
-        """(level, message, values) of /diagnostics: the contract's levels for each state."""
-        loop = self.loop
-        values = dict(zip(PLANT_STATUS_LABELS, loop.status()))
-        values['state'] = loop.state.name.lower()
-        values['timeout_action'] = loop.timeout_action
-        if loop.state == PlantState.STOPPED:
+    def _diagnostic_status(self, status: tuple[float, ...] | None = None
+                           ) -> tuple[bytes, str, dict]:
+        """(level, message, values) of /diagnostics for a status (default: now)."""
+        values = dict(zip(PLANT_STATUS_LABELS, status or self.loop.status()))
+        state = PlantState(int(values['state']))
+        values['state'] = state.name.lower()
+        values['timeout_action'] = self.loop.timeout_action
+        if state == PlantState.STOPPED:
             return ERROR, 'model fault: call ~/reset', values
-        if loop.state == PlantState.COMMAND_TIMEOUT:
-            return WARN, 'command timeout: ' + ('braking' if loop.braking else 'zero current'), \
-                values
-        text = loop.state.description
-        if loop.contact:
-            text += ', at the ' + ('lower' if loop.contact < 0 else 'upper') + ' end stop'
+        if state == PlantState.COMMAND_TIMEOUT:
+            return WARN, 'command timeout: ' + ('braking' if values['braking'] else
+                                                'zero current'), values
+        text = state.description
+        if values['contact']:
+            text += ', at the ' + ('lower' if values['contact'] < 0 else 'upper') + ' end stop'
         return OK, text, values
 
-    def _publish_status(self) -> None:
+    def _publish_status(self, status: tuple[float, ...] | None = None) -> None:
         self._status_pub.publish(fill_stamped(self._status_msg, self.loop.stamp_ns / 1e9,
-                                              self.loop.status()))
+                                              status or self.loop.status()))
         if hasattr(self, '_diagnostics'):
             self._diagnostics.changed()
 

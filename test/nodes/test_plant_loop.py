@@ -187,6 +187,14 @@ def test_a_command_handed_over_before_the_late_tick_does_not_cover_the_stall():
     assert len(out.states) == 334 and out.states[-1].effort == SAFE_INPUT
     assert [s.effort for s in out.states[101:]] == [SAFE_INPUT] * 233
     assert plant.counts['watchdog_trips'] == 1 and plant.state == PlantState.RUNNING
+    # The timeout began and ended in this call: its status as it stood when it ended is kept
+    # for the node to publish before today's, braking, with the trip counted.
+    (left,) = out.passed
+    left = dict(zip(PLANT_STATUS_LABELS, left))
+    assert (left['state'], left['braking'], left['watchdog_trips']) == \
+        (float(PlantState.COMMAND_TIMEOUT), 1.0, 1.0)
+    assert left['time'] == pytest.approx(334e-3, abs=2e-3)
+    assert not plant.tick(wall + 10_000, now=now + 1e-5).passed
     # The tick that follows has nothing left to integrate; the next period applies the command.
     assert not plant.tick(wall + 10_000, now=now + 1e-5).states
     (step,) = plant.tick(wall + PERIOD_NS, now=now + 1e-3).states

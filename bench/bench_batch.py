@@ -31,11 +31,12 @@ import tempfile
 import time
 
 from debc_ros.core.batch import COEFFICIENTS, simulate_batch
+from debc_ros.core.controllers import REGISTRY
 from debc_ros.core.simulator import simulate
 from debc_ros.sweep import parse_spec, run_sweep
 import numpy as np
 
-LAWS = ('debc', 'adaptive', 'smc', 'computed_torque')
+LAWS = tuple(REGISTRY)
 N = 2000
 BATCH_DURATION = 2.0
 SCALAR_DURATION = 2.0

@@ -39,7 +39,7 @@ import time
 from typing import Any, Callable, Mapping, Sequence
 
 from debc_ros.core.batch import COEFFICIENTS, METRIC_NAMES, simulate_batch
-from debc_ros.core.controllers import DEFAULT_PRESET, REGISTRY
+from debc_ros.core.controllers import REGISTRY
 from debc_ros.core.disturbance import CASES, Disturbance, disturbance_from_lists
 from debc_ros.core.model import TRUE_PARAMETERS
 from debc_ros.core.reproduction import TRACKS_WELL
@@ -177,7 +177,7 @@ def _controllers(value: Any) -> tuple[ControllerSpec, ...]:
         if name not in REGISTRY:
             raise _fail(where, f'unknown controller {name!r}; known: '
                                f'{", ".join(sorted(REGISTRY))}')
-        preset = entry.get('preset') or DEFAULT_PRESET[name]
+        preset = entry.get('preset') or REGISTRY[name].default_preset
         if preset not in REGISTRY[name].PRESETS:
             raise _fail(where, f'{name} has no preset {preset!r}; known: '
                                f'{", ".join(REGISTRY[name].PRESETS)}')

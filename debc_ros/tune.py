@@ -37,14 +37,13 @@ from typing import Any, Callable, Sequence
 
 from debc_ros.core import tuning
 from debc_ros.core.batch import COEFFICIENTS, simulate_batch
-from debc_ros.core.controllers import DEFAULT_BOUNDS
+from debc_ros.core.controllers import DEFAULT_BOUNDS, tunable as tunable_laws
 from debc_ros.core.simulator import simulate
 from debc_ros.sweep import _client, _hold_sigint, _shut_down, Progress
 import numpy as np
 
 __all__ = ['main', 'run_tune', 'TuneSettings']
 
-LAWS = ('debc', 'smc', 'adaptive')
 #: Defaults: measured to finish within 10 minutes on two cores (docs/tuning.md).
 POPULATION = 30
 GENERATIONS = 40
@@ -60,13 +59,18 @@ class OptionError(ValueError):
 class TuneSettings:
     """Validated options of one tune run."""
 
-    def __init__(self, laws: Sequence[str] = LAWS, seed: int = SEED, population: int = POPULATION,
-                 generations: int = GENERATIONS, train: int = TRAIN, test: int = TEST,
-                 effort_limits: Sequence[float] | None = None) -> None:
-        unknown = [law for law in laws if law not in tuning.SPACES]
+    def __init__(self, laws: Sequence[str] | None = None, seed: int = SEED,
+                 population: int = POPULATION, generations: int = GENERATIONS, train: int = TRAIN,
+                 test: int = TEST, effort_limits: Sequence[float] | None = None) -> None:
+        tunable, self.skipped = tunable_laws()
+        laws = tunable if laws is None else tuple(laws)
+        unknown = [law for law in laws if law not in tunable]
         if unknown or not laws or len(set(laws)) != len(laws):
-            raise OptionError(f'--controllers: must be distinct names among {", ".join(LAWS)}, '
-                              f'got {",".join(laws)}')
+            untuned = ''.join(f'; {n} is not: {why}' for n, why in self.skipped.items()
+                              if n in unknown)
+            raise OptionError(f'--controllers: must be distinct names among {", ".join(tunable)}'
+                              f', got {",".join(laws)}{untuned}')
+        self.default_laws = tunable
         for name, value, least in (('--seed', seed, 0), ('--population', population, 5),
                                    ('--generations', generations, 1), ('--train', train, 1),
                                    ('--test', test, 1)):
@@ -100,7 +104,7 @@ class TuneSettings:
     def command(self) -> str:
         """Return the command line that repeats this run (options at their defaults left out)."""
         words = ['tune', '--output', 'DIR']
-        if self.laws != LAWS:
+        if set(self.laws) != set(self.default_laws):
             words += ['--controllers', ','.join(self.laws)]
         for option, value, default in (('--seed', self.seed, SEED),
                                        ('--population', self.population, POPULATION),
@@ -131,7 +135,8 @@ class TuneSettings:
             'bounds': {c: list(getattr(DEFAULT_BOUNDS, c)) for c in COEFFICIENTS},
             'ranges': {law: {k.name: {'low': k.low, 'high': k.high, 'unit': k.unit,
                                       'scale': 'log' if k.log else 'linear'}
-                             for k in tuning.SPACES[law].knobs} for law in self.laws},
+                             for k in tuning.space(law).knobs} for law in self.laws},
+            'not_tuned': self.skipped,
         }
 
 
@@ -190,7 +195,7 @@ def _tune_law(engine: _Engine, problem: tuning.TuningProblem, law: str, settings
     from scipy.optimize import differential_evolution
     from scipy.stats import qmc
     wall = time.perf_counter()
-    space = tuning.SPACES[law]
+    space = tuning.space(law)
     bounds = np.array(space.bounds)
     start = qmc.LatinHypercube(d=len(bounds), rng=np.random.default_rng([settings.seed, 1]))
     init = bounds[:, 0] + (bounds[:, 1] - bounds[:, 0]) * start.random(settings.population)
@@ -311,8 +316,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                                             '(tcp://host:8786); default: an embedded cluster')
     parser.add_argument('--workers', type=int, help='workers of the embedded cluster '
                                                     '(default: one per core)')
-    parser.add_argument('--controllers', default=','.join(LAWS),
-                        help=f'comma-separated laws (default {",".join(LAWS)})')
+    laws, skipped = tunable_laws()
+    parser.add_argument('--controllers', default=','.join(laws),
+                        help=f'comma-separated laws (default {",".join(laws)}; not tunable: '
+                             + (', '.join(f'{n}, {why}' for n, why in skipped.items()) or 'none')
+                             + ')')
     parser.add_argument('--seed', type=int, default=SEED, help='seed of the optimiser and of '
                         'the training arms; the held-out arms use seed + 1')
     parser.add_argument('--population', type=int, default=POPULATION,

@@ -82,7 +82,7 @@ def test_tiny_tune_is_reproduced_by_simulate(tiny):
 
 def test_tuned_gains_come_from_the_documented_search_space(tiny):
     for law, entry in tiny['controllers'].items():
-        space = tuning.SPACES[law]
+        space = tuning.space(law)
         ranges = tiny['settings']['ranges'][law]
         assert list(ranges) == [k.name for k in space.knobs]
         for knob in space.knobs:

@@ -38,7 +38,7 @@ from dataclasses import dataclass, field, fields
 import math
 from typing import Any, Mapping, Sequence
 
-from debc_ros.core.controllers import DEFAULT_PRESET, make_controller
+from debc_ros.core.controllers import make_controller
 from debc_ros.core.disturbance import disturbance_case, ScaledDisturbance
 from debc_ros.core.metrics import JOINTS, TrackingMetrics
 from debc_ros.core.model import ArmParameters, MAX_LENGTH, MAX_RATE, NOMINAL_PARAMETERS
@@ -393,10 +393,10 @@ def simulate_batch(controller: str, plants: Sequence[ArmParameters] | Mapping[st
     if not np.all(np.isfinite(settings['disturbance_scale'])):
         msg = 'disturbance_scale must be finite'
         raise ValueError(msg)
-    preset = preset or DEFAULT_PRESET.get(controller)
     # Build once up front so that a bad name, preset or gain fails before any stepping.
     probe = make_controller(controller, 1.0 / float(settings['rate'][0]), preset, model,
                             limits, **(gains or {}))
+    preset = preset or probe.default_preset
     disturbance = _Disturbance(shapes, index, settings['disturbance_scale'])
     reference = reference or SinusoidReference()
     result = BatchResult(probe.name, preset, tuple(probe.diagnostic_labels), arms, settings,

@@ -33,14 +33,13 @@ from typing import Any
 
 from debc_ros.core import tuning
 from debc_ros.core.batch import simulate_batch
-from debc_ros.core.controllers import DEFAULT_PRESET, REGISTRY
+from debc_ros.core.controllers import fair_compared, REGISTRY
 from debc_ros.core.controllers.fair import fair_result
 from debc_ros.core.reproduction import (CASES, CLAIMS, condition_name, judge, reason_lines,
                                         summarize)
 from debc_ros.core.simulator import simulate
 import numpy as np
 
-LAWS = ('debc', 'smc', 'adaptive')
 PRESETS = ('today', 'fair')
 CONDITIONS = ((1000.0, 1), (500.0, 1))
 
@@ -48,18 +47,18 @@ CONDITIONS = ((1000.0, 1), (500.0, 1))
 def preset_gains(law: str, preset: str) -> dict[str, Any]:
     """Every gain of a law under 'today' (its default preset) or 'fair'."""
     cls = REGISTRY[law]
-    name = DEFAULT_PRESET[law] if preset == 'today' else 'fair'
+    name = cls.default_preset if preset == 'today' else 'fair'
     return {**{s.name: s.default for s in cls.PARAMETERS}, **cls.PRESETS[name]}
 
 
-def _paper_arm(duration: float) -> tuple[list, dict]:
+def _paper_arm(laws: tuple[str, ...], duration: float) -> tuple[list, dict]:
     """Simulate every law, preset, case and condition on the paper's arm; judge each set."""
     table, verdicts = [], {}
     for preset in PRESETS:
         for rate, delay in CONDITIONS:
             cond = condition_name(rate, delay)
             results = {}
-            for law in LAWS:
+            for law in laws:
                 for case in CASES:
                     r = simulate(law, case, duration=duration, rate=rate, delay_steps=delay,
                                  gains=preset_gains(law, preset), transient=tuning.TRANSIENT)
@@ -72,14 +71,15 @@ def _paper_arm(duration: float) -> tuple[list, dict]:
     return table, verdicts
 
 
-def _held_out(seed: int, count: int, duration: float) -> tuple[list, dict]:
+def _held_out(laws: tuple[str, ...], seed: int, count: int, duration: float
+              ) -> tuple[list, dict]:
     """Run both presets on the held-out arms; summaries per law and the share where claims hold."""
     plants = tuning.draw_plants(seed, count)
     rows, shares = [], {}
     for rate, delay in CONDITIONS:
         cond = condition_name(rate, delay)
         per_arm: dict[str, list[dict]] = {p: [{} for _ in range(count)] for p in PRESETS}
-        for law in LAWS:
+        for law in laws:
             groups = [(p, c) for p in PRESETS for c in CASES]
             gain_sets = [preset_gains(law, p) for p, _ in groups]
             result = simulate_batch(
@@ -110,14 +110,16 @@ def run(duration: float = tuning.DURATION) -> dict[str, Any]:
     """Judge the claims with both presets on the paper's arm and on the held-out arms."""
     fair = fair_result()
     seed, count = fair['settings']['test_seed'], fair['settings']['test_plants']
-    table, verdicts = _paper_arm(duration)
-    rows, shares = _held_out(seed, count, duration)
+    laws, skipped = fair_compared()
+    table, verdicts = _paper_arm(laws, duration)
+    rows, shares = _held_out(laws, seed, count, duration)
     summary = {}
     for preset in PRESETS:
         summary[preset] = summarize({k.split(', ', 1)[1]: v for k, v in verdicts.items()
                                      if k.startswith(preset + ',')})
     return {'duration': duration, 'test_seed': seed, 'test_plants': count,
-            'gains': {law: {p: preset_gains(law, p) for p in PRESETS} for law in LAWS},
+            'skipped': skipped,
+            'gains': {law: {p: preset_gains(law, p) for p in PRESETS} for law in laws},
             'table': table,
             'verdicts': {c: [v.__dict__ for v in vs] for c, vs in verdicts.items()},
             'summary': summary, 'held_out': rows, 'held_out_shares': shares}
@@ -140,7 +142,9 @@ def markdown(report: dict[str, Any]) -> str:
     lines = ['### Verdicts', '',
              "On the paper's arm (today / fair), and the share of the "
              f"{report['test_plants']} held-out arms on which the claim holds (today / fair).",
-             '', '| claim | ' + ' | '.join(f"paper's arm, {c}" for c in conds) + ' | '
+             '', 'Laws compared: ' + ', '.join(report['gains']) + '; left out: '
+             + ('; '.join(f'{n} ({why})' for n, why in report['skipped'].items()) or 'none')
+             + '.', '', '| claim | ' + ' | '.join(f"paper's arm, {c}" for c in conds) + ' | '
              + ' | '.join(f'held-out arms, {c}' for c in conds) + ' |',
              '|---|' + '---|' * (2 * len(conds))]
     held = {(c, v['claim']): v['holds'] for c, vs in report['verdicts'].items() for v in vs}

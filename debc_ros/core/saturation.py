@@ -42,7 +42,6 @@ SETTINGS = (
     ('default', PlantLimits()),
     ('tight', PlantLimits(effort=(200.0, 250.0))),
 )
-LAWS = ('debc', 'adaptive', 'smc', 'computed_torque')
 
 
 def has_anti_windup(name: str) -> bool:
@@ -106,10 +105,10 @@ def summarize(result: SimResult, limits: PlantLimits, transient: float = 1.0) ->
 
 
 def compare(duration: float = 5.0, rate: float = 1000.0, delay_steps: int = 1,
-            case: str = 'disturbed', laws=LAWS, settings=SETTINGS) -> dict[str, Any]:
-    """Run every law at every limit setting, with and without its anti-windup."""
+            case: str = 'disturbed', laws=None, settings=SETTINGS) -> dict[str, Any]:
+    """Run every law (default: all registered) at every limit, with and without anti-windup."""
     rows = []
-    for name in laws:
+    for name in laws or tuple(REGISTRY):
         for label, limits in settings:
             modes = (True, False) if limits.effort is not None and has_anti_windup(name) \
                 else (True,)

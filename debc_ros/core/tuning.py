@@ -16,7 +16,8 @@
 One tuning problem for every law: the same objective, constraints and plants (docs/tuning.md).
 
 A comparison of laws means little if one was tuned with care and the others were not. Here each
-law is tuned over its own knobs (SPACES) against the same cost:
+law is tuned over its own knobs (its search_space, declared with the law) against the same
+cost:
 
 - objective: the disturbed case's steady RMS error, phi over the reference amplitude (pi/2 rad)
   plus ell over its amplitude (0.2 m), averaged over training plants drawn uniformly from
@@ -37,12 +38,11 @@ computes the same costs as this process (debc_ros.tune).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-import math
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 from debc_ros.core.batch import COEFFICIENTS, simulate_batch
-from debc_ros.core.controllers import DEFAULT_BOUNDS, DEFAULT_PRESET, make_controller, \
-    ModelBounds, REGISTRY
+from debc_ros.core.controllers import DEFAULT_BOUNDS, make_controller, ModelBounds, REGISTRY
+from debc_ros.core.controllers.search import Knob, SearchSpace
 from debc_ros.core.disturbance import disturbance_case
 from debc_ros.core.metrics import compute_metrics
 from debc_ros.core.model import TRUE_PARAMETERS
@@ -52,7 +52,7 @@ from debc_ros.core.sampled import check_loop, feedforward_input
 from debc_ros.core.simulator import REST_AT_START
 import numpy as np
 
-__all__ = ['Evaluation', 'Knob', 'SearchSpace', 'SPACES', 'TuningProblem', 'draw_plants',
+__all__ = ['Evaluation', 'Knob', 'SearchSpace', 'TuningProblem', 'draw_plants', 'space',
            'evaluate', 'ideal_variation', 'robust_radius', 'run_costs', 'stack_gains',
            'summarize_test_set']
 
@@ -75,105 +75,13 @@ UNSTABLE = 2.0e3
 CHECK_TIMES = tuple(0.1 * k for k in range(10))
 
 
-@dataclass(frozen=True)
-class Knob:
-    """One search variable in its unit; searched in log10 when its range spans decades."""
-
-    name: str
-    low: float
-    high: float
-    unit: str
-    log: bool = True
-
-    @property
-    def bounds(self) -> tuple[float, float]:
-        """Range of the optimiser's coordinate: log10 of the value, or the value."""
-        if self.log:
-            return math.log10(self.low), math.log10(self.high)
-        return self.low, self.high
-
-    def value(self, coordinate: float) -> float:
-        return 10.0 ** float(coordinate) if self.log else float(coordinate)
-
-    def coordinate(self, value: float) -> float:
-        return math.log10(value) if self.log else float(value)
-
-
-@dataclass(frozen=True)
-class SearchSpace:
-    """A law's knobs, how they set its gains, and the knob values of its default preset."""
-
-    law: str
-    knobs: tuple[Knob, ...]
-    to_gains: Callable[[Mapping[str, float]], dict[str, float]]
-    preset_point: Mapping[str, float]
-    why: str
-
-    @property
-    def bounds(self) -> list[tuple[float, float]]:
-        return [k.bounds for k in self.knobs]
-
-    def values(self, coordinates: Sequence[float]) -> dict[str, float]:
-        """Knob values of one point of the optimiser's coordinates."""
-        return {k.name: k.value(c) for k, c in zip(self.knobs, coordinates)}
-
-    def coordinates(self, values: Mapping[str, float]) -> list[float]:
-        return [k.coordinate(values[k.name]) for k in self.knobs]
-
-    def gains(self, values: Mapping[str, float]) -> dict[str, Any]:
-        """Every ParamSpec of the law: its default preset, overlaid with what the knobs set."""
-        cls = REGISTRY[self.law]
-        base = {s.name: s.default for s in cls.PARAMETERS}
-        base.update(cls.PRESETS[DEFAULT_PRESET[self.law]])
-        base.update(self.to_gains(values))
-        return base
-
-
-def _double_pole(w_phi: float, w_ell: float) -> dict[str, float]:
-    """PD gains with a double pole at -w per joint (rad/s), as the DEBC preset is built."""
-    return {'k1': 2.0 * w_phi, 'k2': w_phi * w_phi, 'k3': 2.0 * w_ell, 'k4': w_ell * w_ell}
-
-
-def _debc_gains(v: Mapping[str, float]) -> dict[str, float]:
-    # Q = diag(w^2, 3) puts K_o on e_dot only for a double pole (q22 = q11 (k1^2 - k2) / k2^2),
-    # and gamma = 2 lambda w^2 makes the phi estimator's bandwidth gamma q11 / (2 k2^2) = lambda.
-    w = v['w_phi']
-    return {**_double_pole(w, v['w_ell']), 'q11': w * w, 'q22': 3.0,
-            'gamma': 2.0 * v['lambda'] * w * w}
-
-
-_POLE = (4.0, 400.0)  # rad/s: tracking double-pole range of the laws built on a PD loop
-
-SPACES = {
-    'debc': SearchSpace(
-        'debc',
-        (Knob('w_phi', *_POLE, 'rad/s'), Knob('w_ell', *_POLE, 'rad/s'),
-         Knob('lambda', 10.0, 3000.0, '1/s')),
-        _debc_gains, {'w_phi': 24.0, 'w_ell': 24.0, 'lambda': 400.0},
-        'tracking double poles per joint and the estimator bandwidth on phi (Q and gamma '
-        "shared by both joints, as the law has them; ell's bandwidth is lambda "
-        '(w_phi / w_ell)^4), the parametrisation of the tuned preset'),
-    'smc': SearchSpace(
-        'smc',
-        (Knob('lambda1', 1.0, 400.0, '1/s'), Knob('lambda2', 1.0, 400.0, '1/s'),
-         Knob('phi_b', 1.0e-3, 0.5, 'rad'), Knob('ell_b', 1.0e-3, 0.2, 'm')),
-        lambda v: dict(v), {'lambda1': 15.0, 'lambda2': 8.0, 'phi_b': 0.05, 'ell_b': 0.02},
-        'surface slopes and boundary layers; eta and d_bound_* stay at the stated uncertainty '
-        '(they belong to the design guarantee, not to the tuning)'),
-    'adaptive': SearchSpace(
-        'adaptive',
-        (Knob('w_phi', *_POLE, 'rad/s'), Knob('w_ell', *_POLE, 'rad/s'),
-         Knob('observer_gain', 1.0, 1000.0, '1/s'),
-         Knob('gamma_stiffness', 1.0e-2, 1.0e4, '1'), Knob('gamma_friction', 1.0e-2, 1.0e4, '1'),
-         Knob('gamma_input', 1.0e-3, 1.0e3, '1')),
-        lambda v: {**_double_pole(v['w_phi'], v['w_ell']),
-                   **{k: v[k] for k in ('observer_gain', 'gamma_stiffness', 'gamma_friction',
-                                        'gamma_input')}},
-        {'w_phi': 8.0, 'w_ell': 8.0, 'observer_gain': 20.0, 'gamma_stiffness': 2.0,
-         'gamma_friction': 2.0, 'gamma_input': 0.2},
-        'tracking double poles per joint (the same range as DEBC), observer gain and the three '
-        'adaptation gains'),
-}
+def space(law: str) -> SearchSpace:
+    """Give the law's search space, declared with the law; a clear error for a law without one."""
+    cls = REGISTRY.get(law)
+    if cls is None or cls.search_space is None:
+        why = 'it is not registered' if cls is None else cls.not_tuned_because
+        raise ValueError(f'{law} cannot be tuned: {why}')
+    return cls.search_space
 
 
 def draw_plants(seed: int, count: int, bounds: ModelBounds = DEFAULT_BOUNDS

@@ -53,7 +53,7 @@ from typing import NamedTuple
 
 from debc_ros.contract import (COMMANDS, JOINT_STATES, LOOP_STATS_LABELS, PLANT_STATUS,
                                PlantState, REFERENCE, TELEMETRY, TIME)
-from debc_ros.core.controllers import Controller, DEFAULT_PRESET, make_controller, REGISTRY
+from debc_ros.core.controllers import Controller, DEFAULT_LAW, make_controller, REGISTRY
 from debc_ros.core.model import DEFAULT_EFFORT_LIMITS, PlantLimits
 from debc_ros.core.params import ParamSpec
 from debc_ros.core.reference import ReferenceSample
@@ -76,11 +76,11 @@ except ImportError:
 
 OK, WARN = DiagnosticStatus.OK, DiagnosticStatus.WARN
 
-__all__ = ['CONTROLLER_PARAMETERS', 'ControllerNode', 'RUNTIME_READ_ONLY',
+__all__ = ['CONTROLLER_PARAMETERS', 'ControllerNode',
            'config_text', 'declared_parameters', 'gain_defaults', 'main']
 
 CONTROLLER_PARAMETERS = (
-    ParamSpec('controller_type', 'debc', 'active tracking law; switchable at runtime',
+    ParamSpec('controller_type', DEFAULT_LAW, 'active tracking law; switchable at runtime',
               choices=tuple(REGISTRY)),
     ParamSpec('rate', 1000.0, 'sample rate (Hz) of the control law', 1.0, 10000.0,
               read_only=True),
@@ -90,10 +90,6 @@ CONTROLLER_PARAMETERS = (
     ParamSpec('telemetry_window', 20, 'samples per /controller/telemetry message (windowed '
               'layout, docs/interfaces.md)', 1, 10000, read_only=True),
 )
-
-# Gains that only make sense fixed at start: explicit design matrices that the law's other gains
-# do not re-derive.
-RUNTIME_READ_ONLY = {'debc': ('p', 'k_o')}
 
 # A period longer than this many nominal periods counts as an overrun.
 OVERRUN_FACTOR = 1.5
@@ -126,7 +122,7 @@ class StateSample(NamedTuple):
 def preset_spec(name: str) -> ParamSpec:
     """``<name>.preset``: the preset the gain parameters start from."""
     cls = REGISTRY[name]
-    return ParamSpec('preset', DEFAULT_PRESET[name],
+    return ParamSpec('preset', cls.default_preset,
                      f'preset of {name} whose values the gains not set explicitly take',
                      read_only=True, choices=tuple(cls.PRESETS))
 
@@ -149,11 +145,11 @@ def declared_parameters() -> dict[str, ParamSpec]:
 def _help() -> str:
     sections = [('parameters', describe(LOOP_PARAMETERS + CONTROLLER_PARAMETERS))]
     for name, cls in REGISTRY.items():
-        preset = DEFAULT_PRESET[name]
+        preset = cls.default_preset
         sections.append((f'{name} (diagnostics: {", ".join(cls.diagnostic_labels)})',
                          describe((preset_spec(name),), f'{name}.')
                          + describe(cls.PARAMETERS, f'{name}.', gain_defaults(name, preset),
-                                    RUNTIME_READ_ONLY.get(name, ()))))
+                                    cls.runtime_read_only)))
     return usage('controller', 'Tracking controller: subscribes /joint_states and /reference, '
                  'publishes /controller/commands and /controller/telemetry (diagnostics and '
                  'loop statistics).', sections)
@@ -166,7 +162,7 @@ def config_text() -> str:
     """Parameter file of the defaults: each law's default preset with its gains written out."""
     entries = [(s.name, s, s.default) for s in CONTROLLER_PARAMETERS]
     for name, cls in REGISTRY.items():
-        preset = DEFAULT_PRESET[name]
+        preset = cls.default_preset
         entries.append((f'{name}.preset', preset_spec(name), preset))
         values = gain_defaults(name, preset)
         entries += [(f'{name}.{s.name}', s, values[s.name]) for s in cls.PARAMETERS]
@@ -188,7 +184,7 @@ class ControllerNode(SetupNode):
         for name, cls in REGISTRY.items():
             preset = self.params.declare((preset_spec(name),), f'{name}.')['preset']
             self.params.declare(cls.PARAMETERS, f'{name}.', gain_defaults(name, preset),
-                                RUNTIME_READ_ONLY.get(name, ()))
+                                cls.runtime_read_only)
         self.lockstep = p['mode'] == 'lockstep'
         self.delay_steps = 0 if self.lockstep else 1
         self.period_ns = round(1e9 / p['rate'])

@@ -17,7 +17,7 @@
 import math
 
 from debc_ros.core.batch import COEFFICIENTS, simulate_batch
-from debc_ros.core.controllers import DEFAULT_PRESET, REGISTRY
+from debc_ros.core.controllers import REGISTRY
 from debc_ros.core.controllers.debc import Debc
 from debc_ros.core.disturbance import AxisDisturbance, Disturbance, disturbance_case, \
     ScaledDisturbance, Sinusoid
@@ -67,7 +67,7 @@ def test_every_run_equals_simulate(name):
     scale = np.array([1.0, 0.0, 0.5, 1.5, 1.2])
     batch = simulate_batch(name, plants, 'disturbed', disturbance_scale=scale, duration=1.5,
                            rate=1000.0, delay_steps=1, record=True)
-    assert batch.controller == name and batch.preset == DEFAULT_PRESET[name]
+    assert batch.controller == name and batch.preset == REGISTRY[name].default_preset
     for i in range(n):
         sim = simulate(name, ScaledDisturbance(disturbance_case('disturbed'), float(scale[i])),
                        duration=1.5, rate=1000.0, delay_steps=1, plant=batch.plants.arm(i))
@@ -137,7 +137,6 @@ class _Blowup(Debc):
 
 def test_non_finite_input_stops_only_that_run(monkeypatch):
     monkeypatch.setitem(REGISTRY, 'blowup', _Blowup)
-    monkeypatch.setitem(DEFAULT_PRESET, 'blowup', 'tuned')
     plants = _plants(4, seed=2)
     plants['k_m'] = np.array([0.35, 0.3, 1.2, 0.9])
     batch = simulate_batch('blowup', plants, 'disturbed', duration=1.5, delay_steps=1,

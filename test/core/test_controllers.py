@@ -14,9 +14,13 @@
 
 """Every registered controller through the same checks."""
 
+from importlib import metadata
 import math
+import re
 
-from debc_ros.core.controllers import DEFAULT_PRESET, make_controller, REGISTRY
+from debc_ros.core import controllers
+from debc_ros.core.controllers import base, discover, fair, fair_compared, make_controller, \
+    register, REGISTRY
 from debc_ros.core.controllers.base import DEFAULT_BOUNDS
 from debc_ros.core.disturbance import AxisDisturbance, Disturbance
 from debc_ros.core.model import NOMINAL_PARAMETERS, TRUE_PARAMETERS
@@ -35,9 +39,14 @@ def on_reference(t):
     return (s.q[0], s.q_dot[0], s.q[1], s.q_dot[1]), s
 
 
-def test_registry_has_the_four_laws():
-    assert set(REGISTRY) == {'debc', 'adaptive', 'smc', 'computed_torque'}
-    assert set(DEFAULT_PRESET) == set(REGISTRY)
+def test_registry_has_the_four_laws_with_their_presets():
+    assert list(REGISTRY) == ['debc', 'adaptive', 'smc', 'computed_torque']
+    assert {n: c.default_preset for n, c in REGISTRY.items()} == {
+        'debc': 'tuned', 'adaptive': 'tuned', 'smc': 'paper', 'computed_torque': 'paper'}
+    assert {n: 'fair' in c.PRESETS for n, c in REGISTRY.items()} == {
+        'debc': True, 'adaptive': True, 'smc': True, 'computed_torque': False}
+    assert {n: c.runtime_read_only for n, c in REGISTRY.items()} == {
+        'debc': ('p', 'k_o'), 'adaptive': (), 'smc': (), 'computed_torque': ()}
 
 
 @pytest.mark.parametrize('name', NAMES)
@@ -265,3 +274,49 @@ def test_adaptive_update_law_is_eq_32_with_the_mass_in_the_regressor(mass):
         expected.extend(start[3 * j:3 * j + 3] - dt * gamma * regressors[j] * (p[1] @ e))
     assert np.all(np.array(expected) != start)
     np.testing.assert_allclose(ctl.diagnostics, expected, rtol=1e-12, atol=0.0)
+
+
+class _Toy(REGISTRY['computed_torque']):
+    name = 'toy_ct'
+
+
+@pytest.mark.parametrize('change,message', [
+    ({'name': 'two words'}, 'must be an identifier'),
+    ({'name': 'debc'}, "name 'debc' is taken by debc_ros.core.controllers.debc.Debc"),
+    ({'default_preset': 'gentle'}, "default_preset 'gentle' is none of its presets (paper)"),
+    ({'runtime_read_only': ('k9',)}, 'runtime_read_only names no gain: k9'),
+])
+def test_register_refuses_a_law_that_would_break_later_with_the_reason(change, message):
+    bad = type('Bad', (_Toy,), dict(change))
+    with pytest.raises(ValueError, match=re.escape(message)):
+        register(bad)
+    assert 'toy_ct' not in REGISTRY and REGISTRY['debc'].__name__ == 'Debc'
+    with pytest.raises(TypeError, match='Controller subclass'):
+        register(dict)
+
+
+def test_a_broken_entry_point_is_a_warning_naming_it_and_the_rest_stays(monkeypatch):
+    class Point:
+        name, value = 'broken', 'nowhere:Law'
+
+        def load(self):
+            raise ImportError("No module named 'nowhere'")
+
+    monkeypatch.setattr(metadata, 'entry_points', lambda group: [Point()])
+    before = dict(REGISTRY)
+    expected = ('entry point broken = nowhere:Law not loaded: ImportError: No module named '
+                "'nowhere'")
+    with pytest.warns(RuntimeWarning, match=re.escape(expected)):
+        assert discover() == []
+    assert REGISTRY == before
+
+
+def test_a_tunable_law_without_a_tune_has_no_fair_preset_instead_of_failing(monkeypatch):
+    for module in (fair, base, controllers):
+        monkeypatch.setattr(module, 'fair_laws', lambda: ('debc', 'adaptive'))
+    smc = REGISTRY['smc']
+    assert list(smc.PRESETS) == ['paper'] and 'fair' not in smc.PRESETS
+    with pytest.raises(ValueError, match="smc has no preset 'fair'; known: paper"):
+        make_controller('smc', 1e-3, preset='fair')
+    assert fair_compared()[1]['smc'].startswith('no fair preset yet')
+    assert 'fair' in REGISTRY['debc'].PRESETS

@@ -19,9 +19,10 @@ import math
 
 from debc_ros.core import tuning
 from debc_ros.core.batch import COEFFICIENTS
-from debc_ros.core.controllers import DEFAULT_PRESET, make_controller, REGISTRY
+from debc_ros.core.controllers import make_controller, REGISTRY
 from debc_ros.core.controllers.debc import correction_gain, lyapunov_p
 from debc_ros.core.controllers.fair import fair_result
+from debc_ros.core.controllers.search import double_pole
 from debc_ros.core.disturbance import disturbance_case
 from debc_ros.core.model import rk4_step, TRUE_PARAMETERS
 from debc_ros.core.reference import SinusoidReference
@@ -76,9 +77,9 @@ def test_committed_result_is_a_complete_default_run():
 
 @pytest.mark.parametrize('law', LAWS)
 def test_search_space_holds_the_default_preset(law):
-    space = tuning.SPACES[law]
+    space = tuning.space(law)
     preset = {**{p.name: p.default for p in REGISTRY[law].PARAMETERS},
-              **REGISTRY[law].PRESETS[DEFAULT_PRESET[law]]}
+              **REGISTRY[law].PRESETS[REGISTRY[law].default_preset]}
     assert space.gains(space.preset_point) == preset
     for knob in space.knobs:
         assert knob.low <= space.preset_point[knob.name] <= knob.high
@@ -104,7 +105,7 @@ def test_ideal_input_makes_the_true_arm_follow_the_reference():
 
 
 def test_constraints_rank_every_feasible_candidate_first():
-    space = tuning.SPACES['adaptive']
+    space = tuning.space('adaptive')
     gains = space.gains(space.preset_point)
     plants = tuning.draw_plants(3, 1)
     ideal = tuning.ideal_variation()
@@ -127,7 +128,7 @@ def test_constraints_rank_every_feasible_candidate_first():
     assert limited.cost[0] == pytest.approx(
         tuning.INFEASIBLE + true['max_input_steady_phi'] / 100.0 - 1.0, rel=1e-12)
     # Not robustly stable: not simulated, ranked behind every simulated candidate.
-    debc = tuning.SPACES['debc']
+    debc = tuning.space('debc')
     unstable = tuning.evaluate(tuning.TuningProblem(plants, ideal), 'debc',
                                [debc.gains(debc.preset_point)])
     radius = tuning.robust_radius('debc', debc.gains(debc.preset_point))
@@ -148,7 +149,7 @@ def test_a_log_knob_searches_decades_and_a_linear_knob_the_value():
 
 @pytest.mark.parametrize('law', LAWS)
 def test_search_space_maps_coordinates_to_knobs_and_back(law):
-    space = tuning.SPACES[law]
+    space = tuning.space(law)
     assert space.bounds == [k.bounds for k in space.knobs]
     coords = space.coordinates(space.preset_point)
     assert coords == [math.log10(space.preset_point[k.name]) for k in space.knobs]
@@ -159,7 +160,7 @@ def test_search_space_maps_coordinates_to_knobs_and_back(law):
 
 
 def test_double_pole_gains_put_both_poles_at_minus_w():
-    gains = tuning._double_pole(3.0, 5.0)
+    gains = double_pole(3.0, 5.0)
     assert gains == {'k1': 6.0, 'k2': 9.0, 'k3': 10.0, 'k4': 25.0}
     for k_rate, k_pos, w in ((gains['k1'], gains['k2'], 3.0), (gains['k3'], gains['k4'], 5.0)):
         np.testing.assert_allclose(np.roots([1.0, k_rate, k_pos]), [-w, -w], rtol=1e-7)
@@ -167,8 +168,8 @@ def test_double_pole_gains_put_both_poles_at_minus_w():
 
 @pytest.mark.parametrize('w_phi,w_ell,lam', [(24.0, 24.0, 400.0), (10.0, 30.0, 50.0)])
 def test_debc_knobs_give_k_o_on_the_rate_error_with_bandwidth_lambda(w_phi, w_ell, lam):
-    # The claims of the comment in _debc_gains, checked with the law's own design functions.
-    g = tuning._debc_gains({'w_phi': w_phi, 'w_ell': w_ell, 'lambda': lam})
+    # The claims of the comment in debc._knob_gains, checked with the law's own design functions.
+    g = tuning.space('debc').to_gains({'w_phi': w_phi, 'w_ell': w_ell, 'lambda': lam})
     assert set(g) == {'k1', 'k2', 'k3', 'k4', 'q11', 'q22', 'gamma'}
     assert (g['q11'], g['q22'], g['gamma']) == (w_phi ** 2, 3.0, 2.0 * lam * w_phi ** 2)
     bandwidths = []
@@ -180,7 +181,7 @@ def test_debc_knobs_give_k_o_on_the_rate_error_with_bandwidth_lambda(w_phi, w_el
         bandwidths.append(k_o[0, 1])
     assert bandwidths[0] == pytest.approx(lam, rel=1e-12)
     assert bandwidths[1] == pytest.approx(lam * (w_phi / w_ell) ** 4, rel=1e-12)
-    ctl = make_controller('debc', 1e-3, **tuning.SPACES['debc'].gains(
+    ctl = make_controller('debc', 1e-3, **tuning.space('debc').gains(
         {'w_phi': w_phi, 'w_ell': w_ell, 'lambda': lam}))
     assert [j['bandwidth'] for j in ctl.design] == pytest.approx(bandwidths, rel=1e-12)
 
@@ -272,7 +273,7 @@ def test_evaluate_costs_candidates_in_order_as_simulate_does_run_by_run():
     ideal = tuning.ideal_variation()
     problem = tuning.TuningProblem(plants, ideal)
     assert problem.plants == 2
-    space = tuning.SPACES['adaptive']
+    space = tuning.space('adaptive')
     a = space.gains(space.preset_point)
     # Robustly stable at the start estimates, yet it diverges on the true arm at 0.63 s.
     b = space.gains({**space.preset_point, 'w_phi': 12.0, 'observer_gain': 30.0})
@@ -292,7 +293,7 @@ def test_evaluate_costs_candidates_in_order_as_simulate_does_run_by_run():
     assert ev.true_failure == [None, failed]
     assert ev.cost[1] == tuning.INFEASIBLE + tuning.FAILURE_COST
     # A candidate that is not robustly stable keeps its place and is not simulated.
-    debc = tuning.SPACES['debc']
+    debc = tuning.space('debc')
     fair = fair_result()['controllers']['debc']['gains']
     mixed = tuning.evaluate(problem, 'debc', [debc.gains(debc.preset_point), fair])
     assert math.isnan(mixed.objective[0]) and np.isnan(mixed.variation_ratio[0]).all()

@@ -81,6 +81,12 @@ def _cpu_list(text: str) -> list[int]:
     return cpus
 
 
+def ros_tool(*args: str) -> subprocess.CompletedProcess:
+    """Run tools/ros_tool.py (ros2cli's behaviour) in a process of its own."""
+    return subprocess.run([sys.executable, str(ROOT / 'tools' / 'ros_tool.py'), *args],
+                          capture_output=True, text=True, timeout=60.0, cwd=ROOT)
+
+
 class NodeProcess:
     """One node executable in its own process group, with its output in a log file."""
 

@@ -24,8 +24,6 @@ runtime parameters are set the way ``ros2 param set`` sets them, from a process 
 
 import os
 import signal
-import subprocess
-import sys
 import time
 
 from debc_ros.nodes.conversions import stamped_from_msg
@@ -39,15 +37,9 @@ from std_msgs.msg import Float64MultiArray
 nodes, probe, wait_until = harness.nodes, harness.probe, harness.wait_until
 
 pytestmark = pytest.mark.ros
+ros_tool = harness.ros_tool
 
-ROS_TOOL = harness.ROOT / 'tools' / 'ros_tool.py'
 COMMAND_TIMEOUT = 0.1
-
-
-def ros_tool(*args: str) -> subprocess.CompletedProcess:
-    """Run tools/ros_tool.py (ros2cli's behaviour) in a process of its own."""
-    return subprocess.run([sys.executable, str(ROS_TOOL), *args], capture_output=True,
-                          text=True, timeout=60.0, cwd=harness.ROOT)
 
 
 def statuses(topic) -> list[dict]:

@@ -43,7 +43,7 @@ from typing import NamedTuple
 from debc_ros.core.controllers.base import Controller, DEFAULT_BOUNDS, JointLoop, LawStep, \
     pd_loop, State
 from debc_ros.core.controllers.computed_torque import inverse_dynamics, TRACKING_GAINS
-from debc_ros.core.controllers.fair import fair_gains
+from debc_ros.core.controllers.search import double_pole, Knob, POLE_RANGE, SearchSpace
 from debc_ros.core.ops import Ops, SCALAR
 from debc_ros.core.params import ParamSpec
 from debc_ros.core.reference import ReferenceSample
@@ -72,8 +72,21 @@ class AdaptiveObserver(Controller):
                   'observer and adaptation use the applied input, saturated at the effort '
                   'limits; false: the commanded input, as in the paper'),
     )
-    # fair: tuned by the procedure every law shares (debc_ros.core.controllers.fair).
-    PRESETS = {'tuned': {}, 'fair': fair_gains('adaptive')}
+    PRESETS = {'tuned': {}}
+    # 'fair' (the search below, tuned by the procedure every law shares) comes from fair.json.
+    default_preset = 'tuned'
+    search_space = SearchSpace(
+        (Knob('w_phi', *POLE_RANGE, 'rad/s'), Knob('w_ell', *POLE_RANGE, 'rad/s'),
+         Knob('observer_gain', 1.0, 1000.0, '1/s'),
+         Knob('gamma_stiffness', 1.0e-2, 1.0e4, '1'), Knob('gamma_friction', 1.0e-2, 1.0e4, '1'),
+         Knob('gamma_input', 1.0e-3, 1.0e3, '1')),
+        lambda v: {**double_pole(v['w_phi'], v['w_ell']),
+                   **{k: v[k] for k in ('observer_gain', 'gamma_stiffness', 'gamma_friction',
+                                        'gamma_input')}},
+        {'w_phi': 8.0, 'w_ell': 8.0, 'observer_gain': 20.0, 'gamma_stiffness': 2.0,
+         'gamma_friction': 2.0, 'gamma_input': 0.2},
+        'tracking double poles per joint (the same range as DEBC), observer gain and the three '
+        'adaptation gains')
 
     def configure(self) -> None:
         g = self.gains

@@ -35,9 +35,11 @@ integral state uses the limit to keep that state from winding up (docs/derivatio
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
-from typing import Any, ClassVar, Mapping, NamedTuple
+from dataclasses import dataclass, replace
+from typing import Any, ClassVar, Iterator, Mapping, NamedTuple
 
+from debc_ros.core.controllers.fair import FAIR, fair_gains, fair_laws
+from debc_ros.core.controllers.search import SearchSpace
 from debc_ros.core.model import ArmParameters, NOMINAL_PARAMETERS, PlantLimits, UNLIMITED
 from debc_ros.core.ops import Ops, SCALAR
 from debc_ros.core.params import ParamSpec, validate_all
@@ -79,13 +81,69 @@ class JointLoop:
     nominal_gain: float = 1.0
 
 
+class Presets(Mapping):
+    """
+    A law's named gain sets, and ``fair`` once a tune has covered the law.
+
+    fair.json is read when a ``fair`` preset is first asked for, not at import, so a law a tune
+    has not reached yet has no ``fair`` preset instead of failing to load.
+    """
+
+    def __init__(self, law: str, fixed: Mapping[str, Mapping[str, Any]], tuned: bool) -> None:
+        self._law, self._fixed, self._tuned = law, dict(fixed), tuned
+
+    def _has_fair(self) -> bool:
+        return self._tuned and FAIR not in self._fixed and self._law in fair_laws()
+
+    def __getitem__(self, name: str) -> Mapping[str, Any]:
+        if name in self._fixed:
+            return self._fixed[name]
+        if name == FAIR and self._has_fair():
+            return fair_gains(self._law)
+        raise KeyError(name)
+
+    def __iter__(self) -> Iterator[str]:
+        yield from self._fixed
+        if self._has_fair():
+            yield FAIR
+
+    def __len__(self) -> int:
+        return len(self._fixed) + self._has_fair()
+
+
 class Controller(ABC):
-    """Base of all tracking laws; see the module docstring for the calling convention."""
+    """
+    Base of all tracking laws; see the module docstring for the calling convention.
+
+    Everything the package needs to know of a law is declared here, with the law: its presets
+    and the one it starts from, the gains a running node may not change, and the knobs ``tune``
+    searches. A registered law (debc_ros.core.controllers.REGISTRY) is taken up by the nodes,
+    the simulators, ``sweep``, ``tune`` and the studies without further edits.
+    """
 
     name: ClassVar[str]
     diagnostic_labels: ClassVar[tuple[str, ...]]
     PARAMETERS: ClassVar[tuple[ParamSpec, ...]]
     PRESETS: ClassVar[Mapping[str, Mapping[str, Any]]] = {}
+    #: The preset the law starts from unless told otherwise.
+    default_preset: ClassVar[str]
+    #: Gains fixed once a node has started: design choices the other gains do not re-derive.
+    runtime_read_only: ClassVar[tuple[str, ...]] = ()
+    #: What ``tune`` searches; None: the law is not tuned and has no ``fair`` preset.
+    search_space: ClassVar[SearchSpace | None] = None
+    #: Why a law without a search space is left out of tuning (said by the studies).
+    not_tuned_because: ClassVar[str] = 'it declares no search space'
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if 'PRESETS' in cls.__dict__ or 'search_space' in cls.__dict__:
+            fixed = cls.PRESETS._fixed if isinstance(cls.PRESETS, Presets) else cls.PRESETS
+            cls.PRESETS = Presets(cls.name, fixed, cls.search_space is not None)
+        space = cls.__dict__.get('search_space')
+        if space is not None:
+            base = {s.name: s.default for s in cls.PARAMETERS}
+            base.update(cls.PRESETS[cls.default_preset])
+            cls.search_space = replace(space, law=cls.name, base=base)
 
     def __init__(self, period: float, model: ArmParameters = NOMINAL_PARAMETERS, *,
                  limits: PlantLimits = UNLIMITED, **gains: Any) -> None:

@@ -68,6 +68,9 @@ class ComputedTorque(Controller):
     diagnostic_labels = ('qdd_cmd_phi', 'qdd_cmd_ell')
     PARAMETERS = TRACKING_GAINS
     PRESETS = {'paper': {}}
+    default_preset = 'paper'
+    not_tuned_because = ('the nominal-model baseline the paper starts from: its gains are the '
+                         "paper's, it rejects no disturbance")
 
     def step(self, state, t: float, x: State, ref: ReferenceSample,
              ops: Ops = SCALAR) -> LawStep:

@@ -40,11 +40,11 @@ so that w_hat estimates the disturbance of the applied input, which stays bounde
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Mapping, NamedTuple
 
 from debc_ros.core.controllers.base import Controller, DEFAULT_BOUNDS, JointLoop, LawStep, State
 from debc_ros.core.controllers.computed_torque import TRACKING_GAINS
-from debc_ros.core.controllers.fair import fair_gains
+from debc_ros.core.controllers.search import double_pole, Knob, POLE_RANGE, SearchSpace
 from debc_ros.core.ops import ARRAY, Ops, SCALAR
 from debc_ros.core.params import ParamSpec
 from debc_ros.core.reference import ReferenceSample
@@ -137,6 +137,14 @@ class DebcState(NamedTuple):
     w_o: tuple
 
 
+def _knob_gains(v: Mapping[str, float]) -> dict[str, float]:
+    # Q = diag(w^2, 3) puts K_o on e_dot only for a double pole (q22 = q11 (k1^2 - k2) / k2^2),
+    # and gamma = 2 lambda w^2 makes the phi estimator's bandwidth gamma q11 / (2 k2^2) = lambda.
+    w = v['w_phi']
+    return {**double_pole(w, v['w_ell']), 'q11': w * w, 'q22': 3.0,
+            'gamma': 2.0 * v['lambda'] * w * w}
+
+
 class Debc(Controller):
     """DEBC with a designed (or, for the paper preset, printed) estimator."""
 
@@ -163,9 +171,17 @@ class Debc(Controller):
         'paper_gains': {'q11': 64.0, 'q22': 3.0, 'gamma': 51200.0},
         # The numbers printed in section 5.3, used as printed with the consistent signs.
         'paper': {'q11': 60.0, 'q22': 60.0, 'gamma': 1.0, 'p': PAPER_P, 'k_o': PAPER_K_O},
-        # Tuned by the procedure every law shares (debc_ros.core.controllers.fair).
-        'fair': fair_gains('debc'),
     }
+    # 'fair' (the search below, tuned by the procedure every law shares) comes from fair.json.
+    default_preset = 'tuned'
+    runtime_read_only = ('p', 'k_o')
+    search_space = SearchSpace(
+        (Knob('w_phi', *POLE_RANGE, 'rad/s'), Knob('w_ell', *POLE_RANGE, 'rad/s'),
+         Knob('lambda', 10.0, 3000.0, '1/s')),
+        _knob_gains, {'w_phi': 24.0, 'w_ell': 24.0, 'lambda': 400.0},
+        'tracking double poles per joint and the estimator bandwidth on phi (Q and gamma '
+        "shared by both joints, as the law has them; ell's bandwidth is lambda "
+        '(w_phi / w_ell)^4), the parametrisation of the tuned preset')
 
     def configure(self) -> None:
         g = self.gains

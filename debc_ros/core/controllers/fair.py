@@ -31,6 +31,8 @@ import json
 from typing import Any
 
 FAIR_FILE = 'fair.json'
+#: The preset name of a law's tuned gains.
+FAIR = 'fair'
 
 
 @lru_cache(maxsize=1)
@@ -38,6 +40,11 @@ def fair_result() -> dict[str, Any]:
     """Read the committed tune result from the installed package (once)."""
     text = resources.files(__package__).joinpath(FAIR_FILE).read_text(encoding='utf-8')
     return json.loads(text)
+
+
+def fair_laws() -> tuple[str, ...]:
+    """Laws the committed tune covered, in its order."""
+    return tuple(fair_result()['controllers'])
 
 
 def fair_gains(law: str) -> dict[str, Any]:

@@ -35,7 +35,7 @@ from typing import Any, NamedTuple
 
 from debc_ros.core.controllers.base import Controller, DEFAULT_BOUNDS, JointLoop, LawStep, State
 from debc_ros.core.controllers.computed_torque import nominal_inverse
-from debc_ros.core.controllers.fair import fair_gains
+from debc_ros.core.controllers.search import Knob, SearchSpace
 from debc_ros.core.ops import Ops, SCALAR
 from debc_ros.core.params import ParamSpec
 from debc_ros.core.reference import ReferenceSample
@@ -72,8 +72,15 @@ class SlidingMode(Controller):
         ParamSpec('d_bound_phi', 45.0, 'assumed bound of |d1| (rad/s^2)', 0.0, 1.0e5),
         ParamSpec('d_bound_ell', 45.0, 'assumed bound of |d2| (m/s^2)', 0.0, 1.0e5),
     )
-    # fair: tuned by the procedure every law shares (debc_ros.core.controllers.fair).
-    PRESETS = {'paper': {}, 'fair': fair_gains('smc')}
+    PRESETS = {'paper': {}}
+    # 'fair' (the search below, tuned by the procedure every law shares) comes from fair.json.
+    default_preset = 'paper'
+    search_space = SearchSpace(
+        (Knob('lambda1', 1.0, 400.0, '1/s'), Knob('lambda2', 1.0, 400.0, '1/s'),
+         Knob('phi_b', 1.0e-3, 0.5, 'rad'), Knob('ell_b', 1.0e-3, 0.2, 'm')),
+        lambda v: dict(v), {'lambda1': 15.0, 'lambda2': 8.0, 'phi_b': 0.05, 'ell_b': 0.02},
+        'surface slopes and boundary layers; eta and d_bound_* stay at the stated uncertainty '
+        '(they belong to the design guarantee, not to the tuning)')
 
     def configure(self) -> None:
         m, b = self.model, DEFAULT_BOUNDS

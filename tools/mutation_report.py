@@ -15,8 +15,8 @@
 """
 Summarize a mutmut run: kill rate per module and the surviving mutants with their diffs.
 
-Mutants listed as equivalent in docs/testing.md (table rows that start with a mutant name in
-backquotes) are left out of the rate and listed apart. So are mutants of lines that match
+Mutants listed as equivalent in docs/mutation-results.md (table rows that start with a mutant
+name in backquotes) are left out of the rate and listed apart. So are mutants of lines that match
 setup.cfg's do_not_mutate_patterns: mutmut generates none for such lines, but keeps the ones
 it generated before a pattern was added. Usage, from the package root after `mutmut run`:
 ``python tools/mutation_report.py [-o runs/mutation/report.txt]``.
@@ -57,8 +57,8 @@ def statuses() -> dict[str, str]:
     return {m[1]: m[2].strip() for m in map(LINE.match, out.splitlines()) if m}
 
 
-def equivalent_mutants(doc: Path = ROOT / 'docs' / 'testing.md') -> set[str]:
-    """Return the mutant names docs/testing.md lists as equivalent."""
+def equivalent_mutants(doc: Path = ROOT / 'docs' / 'mutation-results.md') -> set[str]:
+    """Return the mutant names docs/mutation-results.md lists as equivalent."""
     text = doc.read_text(encoding='utf-8') if doc.exists() else ''
     return {m[1] for m in map(EQUIVALENT.match, text.splitlines()) if m}
 
@@ -154,7 +154,7 @@ def main(argv: list[str] | None = None) -> int:
     text = summary(outcomes)
     survivors = sorted(n for n, o in outcomes.items() if o not in (*KILLED, *LEFT_OUT))
     parts = [text, '', f'{len(survivors)} surviving mutants (not killed, not listed as '
-             'equivalent in docs/testing.md):', '']
+             'equivalent in docs/mutation-results.md):', '']
     for name in survivors:
         parts += [f'## {name} ({outcomes[name]})', _diff(name).strip(), '']
     output = ROOT / options.output

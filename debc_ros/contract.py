@@ -18,6 +18,11 @@ The topic contract between nodes, bags and tools, without ROS (docs/interfaces.m
 Topic names and types, element labels, the plant's states and the two array layouts live here
 once; nodes, the bag reader, the experiment and the tests import them.
 
+Topic names are written as they resolve in the root namespace (``/joint_states``); nodes
+create them relative (:func:`relative`), so a node started in a namespace (``-r __ns:=/a``)
+uses ``/a/joint_states`` and so on, and remapping applies as usual. A bag holds each run's
+topics under its namespace (:func:`namespaces`, :func:`in_namespace`).
+
 Windowed layout (``/reference``, ``/controller/telemetry``, ``/plant_simulator/disturbance``):
 one message carries ``n`` consecutive samples as rows of a 2-D array,
 ``layout.dim = [("sample", n, n * m), (<m comma-separated column names>, m, m)]``,
@@ -42,8 +47,8 @@ __all__ = ['CLOCK', 'COMMANDS', 'DIAGNOSTICS_OLD', 'DISTURBANCE', 'DISTURBANCE_L
            'REFERENCE', 'REFERENCE_LABELS', 'RUN_TOPICS', 'SAMPLE_DIM', 'TELEMETRY', 'TIME',
            'TYPES', 'LOCKSTEP_COMMAND_TIMEOUT', 'LayoutError', 'PAPER_CONTROLLER', 'PAPER_PLANT',
            'RECORDER_LAG',
-           'labelled_values', 'lockstep_plant_settings', 'parse_labels', 'parse_window',
-           'window_dims']
+           'in_namespace', 'labelled_values', 'lockstep_plant_settings', 'namespaces',
+           'normalize_namespace', 'parse_labels', 'parse_window', 'relative', 'window_dims']
 
 JOINT_NAMES = ('phi', 'ell')
 
@@ -76,6 +81,29 @@ PUBLISHED_BY = {JOINT_STATES: 'plant_simulator', DISTURBANCE: 'plant_simulator',
 
 # What a run consists of: the recorder's default selection.
 RUN_TOPICS = (JOINT_STATES, REFERENCE, COMMANDS, TELEMETRY, DISTURBANCE, PLANT_STATUS)
+
+
+def relative(topic: str) -> str:
+    """Give the name a node creates for a contract topic: relative, resolved in its namespace."""
+    return topic.lstrip('/')
+
+
+def normalize_namespace(namespace: str) -> str:
+    """Give a namespace as a prefix: '' for the root, else '/a' or '/a/b' (no trailing slash)."""
+    namespace = namespace.strip().strip('/')
+    return f'/{namespace}' if namespace else ''
+
+
+def in_namespace(topic: str, namespace: str) -> str:
+    """Give a contract topic's name in a namespace ('/a', '' or '/' for the root)."""
+    return normalize_namespace(namespace) + topic
+
+
+def namespaces(topics: Sequence[str]) -> list[str]:
+    """List the namespaces that hold a run's states in these topics: '' is the root."""
+    found = {t[:-len(JOINT_STATES)] for t in topics if t.endswith(JOINT_STATES)}
+    return sorted(found)
+
 
 TIME = 't'
 SAMPLE_DIM = 'sample'

@@ -20,7 +20,9 @@ Track the paper's reference with one controller: plant, trajectory generator and
 
 ``mode`` goes to every node. In lockstep the plant publishes /clock and the other nodes (and
 the recorder) use simulated time. ``bag`` names an output bag directory; when it is given the
-``recorder`` executable records the run topics (and /clock in lockstep).
+``recorder`` executable records the run topics (and /clock in lockstep). ``namespace:=/a`` puts
+every node and topic of the loop under /a (its simulated clock on /a/clock), so that several
+loops share one graph.
 """
 
 import os
@@ -47,7 +49,10 @@ def _nodes(context):
     case = LaunchConfiguration('case').perform(context)
     mode = LaunchConfiguration('mode').perform(context)
     bag = LaunchConfiguration('bag').perform(context)
+    namespace = '/' + LaunchConfiguration('namespace').perform(context).strip('/')
     lockstep = mode == 'lockstep'
+    # The plant publishes its clock in the loop's namespace; rclpy's time source reads /clock.
+    clock = [('/clock', f'{namespace.rstrip("/")}/clock')] if namespace != '/' else []
     config = os.path.join(get_package_share_directory(PACKAGE), 'config')
     simulated = {'use_sim_time': lockstep}
     # Realtime: the generator and the controller take plant time from the plant's status, so
@@ -59,19 +64,21 @@ def _nodes(context):
         plant = lockstep_plant_settings(2 if bag else 0, recorded=bool(bag))
     actions = [
         Node(package=PACKAGE, executable='plant_simulator', name='plant_simulator',
-             output='screen',
+             namespace=namespace, output='screen',
              parameters=[os.path.join(config, f'plant_{case}.yaml'), plant]),
         Node(package=PACKAGE, executable='trajectory_generator', name='trajectory_generator',
-             output='screen',
+             namespace=namespace, output='screen', remappings=clock,
              parameters=[os.path.join(config, 'trajectory.yaml'), {'mode': mode}, simulated]),
-        Node(package=PACKAGE, executable='controller', name='controller', output='screen',
+        Node(package=PACKAGE, executable='controller', name='controller', namespace=namespace,
+             output='screen', remappings=clock,
              parameters=[os.path.join(config, 'controller.yaml'),
                          {'mode': mode, 'controller_type': controller_type}, simulated]),
     ]
     if bag:
         arguments = ['-o', bag] + (['--clock'] if lockstep else [])
         actions.append(Node(package=PACKAGE, executable='recorder', name='recorder',
-                            output='screen', arguments=arguments, parameters=[simulated]))
+                            namespace=namespace, output='screen', arguments=arguments,
+                            parameters=[simulated], remappings=clock))
     return actions
 
 
@@ -87,5 +94,7 @@ def generate_launch_description():
                                           'faster than real time, simulated time'),
         DeclareLaunchArgument('bag', default_value='',
                               description='output bag directory; empty: no recording'),
+        DeclareLaunchArgument('namespace', default_value='',
+                              description='namespace of every node and topic of the loop'),
         OpaqueFunction(function=_nodes),
     ])

@@ -66,12 +66,15 @@ class AnalysisResult:
     segments: list[dict[str, Any]] = field(default_factory=list)
     figures: list[Path] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    #: The run's namespace, '' for the root.
+    namespace: str = ''
 
     def summary(self) -> str:
         """Return a few lines for a terminal."""
         m = self.metrics
         lines = [
-            f'{self.bag}: {m["samples"]} samples over {m["duration"]:.3f} s'
+            f'{self.bag}{f" {self.namespace}" if self.namespace else ""}: '
+            f'{m["samples"]} samples over {m["duration"]:.3f} s'
             + ('' if self.closed else ' (bag not closed)'),
             f'  RMS error      phi {m["rms_error_phi"]:.3e} rad   ell {m["rms_error_ell"]:.3e} m',
             f'  RMS error t>{m["transient"]:g}s phi {m["rms_error_steady_phi"]:.3e} rad   '
@@ -259,15 +262,17 @@ def _figures(result: AnalysisResult, dist: dict[str, Any] | None, out_dir: Path)
 
 
 def analyze(path: Path | str, out_dir: Path | str | None = None, *, transient: float = 1.0,
-            figures: bool = True, end: float | None = None) -> AnalysisResult:
+            figures: bool = True, end: float | None = None,
+            namespace: str | None = None) -> AnalysisResult:
     """
     Analyse one run's bag and write ``metrics.json`` (and PNG figures) into ``out_dir``.
 
     ``out_dir`` defaults to ``<bag>_analysis`` next to the bag. ``end`` (s after the first
     state) drops later samples, e.g. what a run recorded while it was being stopped. Raises
-    BagError.
+    BagError. ``namespace`` picks one run of a bag that holds several (loops in namespaces;
+    their analyses default to ``<bag>_analysis/<namespace>``).
     """
-    run = read_run(path, required=('/joint_states', '/reference'))
+    run = read_run(path, required=('/joint_states', '/reference'), namespace=namespace)
     ts, q, q_d, u, warnings = _align(run)
     t0 = float(ts[0])
     t = ts - t0
@@ -293,14 +298,17 @@ def analyze(path: Path | str, out_dir: Path | str | None = None, *, transient: f
     result = AnalysisResult(
         bag=run.path, out_dir=None, closed=run.closed, truncated=run.truncated, t=t, q=q,
         q_d=q_d, u=u, metrics=metrics, disturbance=rms, segments=segments,
-        warnings=run.warnings + warnings)
+        warnings=run.warnings + warnings, namespace=run.namespace)
     target = Path(out_dir) if out_dir is not None else _default_out_dir(run.path)
+    if out_dir is None and run.namespace:
+        target = target / run.namespace.strip('/').replace('/', '_')
     try:
         target.mkdir(parents=True, exist_ok=True)
         if figures:
             result.figures = _figures(result, dist, target)
         payload = {
             'bag': str(run.path),
+            'namespace': run.namespace or '/',
             'closed': run.closed,
             'truncated': run.truncated,
             'metrics': metrics,
@@ -328,10 +336,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--no-figures', action='store_true', help='write metrics.json only')
     parser.add_argument('--end', type=float,
                         help='ignore samples later than this many seconds after the first')
+    parser.add_argument('--namespace', metavar='NS',
+                        help='the run of namespace NS, for a bag that holds several')
     options = parser.parse_args(argv)
     try:
         result = analyze(options.bag, options.out_dir, transient=options.transient,
-                         figures=not options.no_figures, end=options.end)
+                         figures=not options.no_figures, end=options.end,
+                         namespace=options.namespace)
     except BagError as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2

@@ -37,8 +37,8 @@ from pathlib import Path
 from typing import Any, Union
 
 from debc_ros.contract import (DIAGNOSTICS_OLD, LayoutError, LOOP_STATS_LABELS,
-                               LOOP_STATS_OLD, parse_window, PLANT_STATUS, REFERENCE_LABELS,
-                               TELEMETRY)
+                               LOOP_STATS_OLD, namespaces, normalize_namespace, parse_window,
+                               PLANT_STATUS, REFERENCE_LABELS, TELEMETRY)
 import numpy as np
 import yaml
 
@@ -169,6 +169,9 @@ class RunData:
     topics: dict[str, TopicInfo]
     series: dict[str, Series] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    #: The namespace of the run read ('' for the root): its topics are also under the root
+    #: names of the contract (``series['/joint_states']`` is that of ``/a/joint_states``).
+    namespace: str = ''
 
     def get(self, topic: str) -> Series:
         """Return a topic's series or raise BagError naming the topics that are present."""
@@ -176,7 +179,8 @@ class RunData:
             return self.series[topic]
         except KeyError:
             have = ', '.join(sorted(self.topics)) or 'none'
-            msg = f'{self.path}: no messages on required topic {topic} (topics: {have})'
+            msg = (f'{self.path}: no messages on required topic {self.namespace}{topic} '
+                   f'(topics: {have})')
             raise BagError(msg) from None
 
     @property
@@ -536,17 +540,32 @@ def _clock(topic: str, t: np.ndarray, groups: list[Decoded]) -> ClockSeries:
     return ClockSeries(topic, t, stamp)
 
 
+def _run_namespace(path: Path, topics: list[str], wanted: str | None) -> str:
+    found = namespaces(topics)
+    listed = ', '.join(ns or '/' for ns in found)
+    if wanted is None:
+        if len(found) > 1:
+            raise _bag_error(path, f'bag holds the runs of namespaces {listed}; choose one')
+        return found[0] if found else ''
+    wanted = normalize_namespace(wanted)
+    if found and wanted not in found:
+        raise _bag_error(path, f'no run in namespace {wanted or "/"} (runs: {listed})')
+    return wanted
+
+
 def open_bag(path: Path | str) -> Bag:
     """Open a bag directory, a metadata.yaml or a lone ``.mcap``; raises BagError."""
     return Bag(path)
 
 
-def read_run(path: Path | str, required: Sequence[str] = ('/joint_states',)) -> RunData:
+def read_run(path: Path | str, required: Sequence[str] = ('/joint_states',),
+             namespace: str | None = None) -> RunData:
     """
     Decode a run's topics into numpy arrays.
 
     Every JointState, Float64MultiArray and Clock topic is decoded; ``required`` topics must
-    have messages, else BagError.
+    have messages, else BagError. ``namespace`` picks the run of a bag that holds several
+    (loops in namespaces); None takes the only one.
     """
     bag = open_bag(path)
     if bag.message_count == 0:
@@ -557,6 +576,12 @@ def read_run(path: Path | str, required: Sequence[str] = ('/joint_states',)) -> 
         series = bag.decode(topic)
         if series is not None:
             run.series[topic] = series
+    run.namespace = _run_namespace(bag.path, list(bag.topics), namespace)
+    if run.namespace:
+        prefix = run.namespace + '/'
+        run.series.update({name[len(run.namespace):]: series
+                           for name, series in list(run.series.items())
+                           if name.startswith(prefix)})
     if not bag.closed:
         run.warnings.append('bag was not closed (recorder stopped without finishing it)')
     for topic in required:

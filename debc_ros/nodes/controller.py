@@ -52,7 +52,7 @@ import time
 from typing import NamedTuple
 
 from debc_ros.contract import (COMMANDS, JOINT_STATES, LOOP_STATS_LABELS, PLANT_STATUS,
-                               PlantState, REFERENCE, TELEMETRY, TIME)
+                               PlantState, REFERENCE, relative, TELEMETRY, TIME)
 from debc_ros.core.controllers import Controller, DEFAULT_LAW, make_controller, REGISTRY
 from debc_ros.core.model import DEFAULT_EFFORT_LIMITS, PlantLimits
 from debc_ros.core.params import ParamSpec
@@ -215,14 +215,15 @@ class ControllerNode(SetupNode):
         self._last_tick = None
         self._origin_ns = 0 if self.lockstep else None
 
-        self._cmd_pub = self.create_publisher(Float64MultiArray, COMMANDS, DEPTH)
-        self._telemetry_pub = self.create_publisher(Float64MultiArray, TELEMETRY, DEPTH)
+        self._cmd_pub = self.create_publisher(Float64MultiArray, relative(COMMANDS), DEPTH)
+        self._telemetry_pub = self.create_publisher(Float64MultiArray, relative(TELEMETRY),
+                                                    DEPTH)
         self._telemetry = None
         # Every state is answered, in order, as the offline law sees every sample (realtime:
         # a backlog of up to REALTIME_STATE_DEPTH states after a stall; older ones are lost).
-        self.create_subscription(JointState, JOINT_STATES, self._on_state,
+        self.create_subscription(JointState, relative(JOINT_STATES), self._on_state,
                                  DEPTH if self.lockstep else REALTIME_STATE_DEPTH, raw=True)
-        self.create_subscription(Float64MultiArray, REFERENCE, self._on_reference, DEPTH)
+        self.create_subscription(Float64MultiArray, relative(REFERENCE), self._on_reference, DEPTH)
         self.wall = wall_clock()
         self._check = None             # the last sampled-data check result
         self._samples = 0
@@ -231,7 +232,8 @@ class ControllerNode(SetupNode):
                                                  self._diagnostic_status)
         self._resets = None            # the plant's reset count, from its status
         self._answer_after = float('-inf')   # perf_counter s
-        self.create_subscription(Float64MultiArray, PLANT_STATUS, self._on_status, 10)
+        self.create_subscription(Float64MultiArray, relative(PLANT_STATUS), self._on_status,
+                                 10)
         if self.lockstep:
             self.create_timer(STARVED_AFTER, self._check_starved, clock=self.wall)
         else:

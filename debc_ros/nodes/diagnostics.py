@@ -48,7 +48,9 @@ class DiagnosticsPublisher:
 
     def __init__(self, node: Node, part: str, hardware_id: str, report: Report) -> None:
         self._node = node
-        self._name = f'{node.get_name()}: {part}'
+        # diagnostic_aggregator groups by name: the namespace tells two arms apart
+        # ('a/plant_simulator: arm'; 'plant_simulator: arm' at the root).
+        self._name = f'{node.get_fully_qualified_name().lstrip("/")}: {part}'
         self._hardware_id = hardware_id
         self._report = report
         self._pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)

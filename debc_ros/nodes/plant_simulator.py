@@ -53,7 +53,7 @@ import time
 
 from debc_ros.contract import (CLOCK, COMMANDS, DISTURBANCE, DISTURBANCE_LABELS, JOINT_NAMES,
                                JOINT_STATES, PLANT_STATUS, PLANT_STATUS_LABELS, PlantState,
-                               RECORDER_STATUS, TIME)
+                               RECORDER_STATUS, relative, TIME)
 from debc_ros.core.disturbance import (AxisDisturbance, CASES, Disturbance, disturbance_case,
                                        disturbance_from_lists)
 from debc_ros.core.model import (ArmParameters, DEFAULT_EFFORT_LIMITS, DEFAULT_ELL_LIMITS,
@@ -234,25 +234,28 @@ class PlantSimulator(SetupNode):
         self._pending = None           # lockstep: a command waiting for the recorder
         self._recorded = 0             # /joint_states messages the recorder reports written
 
-        self._js_pub = self.create_publisher(JointState, JOINT_STATES, DEPTH)
+        self._js_pub = self.create_publisher(JointState, relative(JOINT_STATES), DEPTH)
         self._window = Window((TIME, *DISTURBANCE_LABELS), p['window'])
-        self._dist_pub = (self.create_publisher(Float64MultiArray, DISTURBANCE, DEPTH)
+        self._dist_pub = (self.create_publisher(Float64MultiArray, relative(DISTURBANCE), DEPTH)
                           if p['publish_disturbance'] else None)
         self._status_msg = stamped_array_msg(PLANT_STATUS_LABELS)
-        self._status_pub = self.create_publisher(Float64MultiArray, PLANT_STATUS, 10)
-        self._clock_pub = self.create_publisher(Clock, CLOCK, 10) if self.lockstep else None
+        self._status_pub = self.create_publisher(Float64MultiArray, relative(PLANT_STATUS), 10)
+        self._clock_pub = (self.create_publisher(Clock, relative(CLOCK), 10) if self.lockstep
+                           else None)
         self._clock_msg = Clock()
         # Every command is taken and checked (realtime applies the newest), so that bad ones
         # are all counted. Both per-sample topics travel as wire bytes (conversions: a few us
         # instead of tens).
-        self.create_subscription(Float64MultiArray, COMMANDS, self._on_command, DEPTH, raw=True)
+        self.create_subscription(Float64MultiArray, relative(COMMANDS), self._on_command, DEPTH,
+                                 raw=True)
         self.wall = wall_clock()
         self.create_timer(1.0 / p['status_rate'], self._publish_status, clock=self.wall)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self._diagnostics = DiagnosticsPublisher(self, 'arm', 'debc_ros/plant_simulator',
                                                  self._diagnostic_status)
         if self.lockstep and p['recorder_lag'] > 0:
-            self.create_subscription(Float64MultiArray, RECORDER_STATUS, self._on_recorder, 10)
+            self.create_subscription(Float64MultiArray, relative(RECORDER_STATUS),
+                                     self._on_recorder, 10)
         if self.lockstep:
             self.create_timer(min(RESEND_PERIOD, p['command_timeout'] / 4.0), self._housekeeping,
                               clock=self.wall)
@@ -333,9 +336,10 @@ class PlantSimulator(SetupNode):
         self._advance(u)
 
     def _on_recorder(self, msg: Float64MultiArray) -> None:
+        # The recorder labels its counts with the resolved names, namespace included.
         values = stamped_from_msg(msg).as_dict()
-        if JOINT_STATES in values:
-            self._recorded = int(values[JOINT_STATES])
+        if self._js_pub.topic_name in values:
+            self._recorded = int(values[self._js_pub.topic_name])
             self._advance_pending()
 
     # Publishing.

@@ -38,9 +38,10 @@ from typing import Any
 
 from debc_ros.bag.errors import BagError
 from debc_ros.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, Writer
-from debc_ros.contract import CLOCK, RECORDER_STATUS, RUN_TOPICS, TYPES as CONTRACT_TYPES
+from debc_ros.contract import CLOCK, RECORDER_STATUS, relative, RUN_TOPICS
+from debc_ros.contract import TYPES as CONTRACT_TYPES
 from debc_ros.core.params import ParamSpec
-from debc_ros.nodes.runtime import run, SetupNode, SPIN_TIMEOUT
+from debc_ros.nodes.runtime import run, SetupNode, SPIN_TIMEOUT, split_ros_args
 from debc_ros.nodes.schema import BESIDE_LOOP, EXECUTOR, NodeParameters
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -148,7 +149,11 @@ class Recorder(SetupNode):
         p = self.params.declare((EXECUTOR, BESIDE_LOOP, *RECORDER_PARAMETERS))
         self.params.install()
         output = p['output'] or f'runs/run_{datetime.now().strftime("%Y%m%d_%H%M%S")}'
-        self._topics_wanted = list(p['topics'])
+        # Contract topics resolve in the recorder's namespace, as the nodes' do (-r __ns:=/a
+        # records the loop of /a); other names are taken as given, relative ones resolved too.
+        wanted = [(self.resolve_topic_name(relative(name) if name in CONTRACT_TYPES else name),
+                   CONTRACT_TYPES.get(name)) for name in p['topics']]
+        self._topics_wanted = [name for name, _ in wanted]
         self._depth = p['qos_depth']
         self._wait_for = p['wait_for']
         self._wait_deadline = time.monotonic() + p['wait_timeout']
@@ -160,8 +165,7 @@ class Recorder(SetupNode):
         self.received = 0
         self._ready_logged = self._wait_for <= 0
         self._topics: dict[str, _Topic] = {}
-        for name in self._topics_wanted:
-            msgtype = CONTRACT_TYPES.get(name)
+        for name, msgtype in wanted:
             if msgtype is not None:
                 self._subscribe(_Topic(name, msgtype))
         # Housekeeping runs on the steady clock: simulated time may stand still or not exist yet.
@@ -170,7 +174,7 @@ class Recorder(SetupNode):
         self.create_timer(p['discovery_period'], self._on_discover, clock=steady)
         # ~/status: messages written so far, in total and per topic, and the publishers
         # matched, so that whoever starts or stops a run can wait for the recorder.
-        self._status_pub = self.create_publisher(Float64MultiArray, RECORDER_STATUS, 10)
+        self._status_pub = self.create_publisher(Float64MultiArray, relative(RECORDER_STATUS), 10)
         self.create_timer(STATUS_PERIOD, self._publish_status, clock=steady)
         self.get_logger().info(
             f'recording to {self.output}: {", ".join(self._topics_wanted)}'
@@ -342,6 +346,8 @@ def _cli(argv: list[str]) -> list[Parameter]:
     parser = argparse.ArgumentParser(prog='recorder', description=__doc__.strip().splitlines()[0])
     parser.add_argument('-o', '--output', help='bag directory to create')
     parser.add_argument('--topics', nargs='+', help=f'topics (default: {" ".join(RUN_TOPICS)})')
+    parser.add_argument('--namespace', metavar='NS', help='record the loop of namespace NS: '
+                        'the same as --ros-args -r __ns:=NS (default: the root)')
     parser.add_argument('--clock', action='store_true', help='also record /clock')
     parser.add_argument('--compression', help=f'one of {", ".join(COMPRESSIONS)}')
     parser.add_argument('--chunk-size', type=int, help='MCAP chunk bound, bytes')
@@ -364,9 +370,21 @@ def _cli(argv: list[str]) -> list[Parameter]:
     return [Parameter(name, value=value) for name, value in values.items() if value is not None]
 
 
+def _namespace_as_remap(argv: list[str]) -> list[str]:
+    """Turn ``--namespace NS`` into an ``__ns`` remapping (rcl reads several --ros-args)."""
+    parser = argparse.ArgumentParser(add_help=False)
+    parser.add_argument('--namespace')
+    own, ros_args = split_ros_args(['', *argv])
+    options, rest = parser.parse_known_args(own)
+    if options.namespace is None:
+        return argv
+    return [*rest, *ros_args[1:], '--ros-args', '-r', f'__ns:=/{options.namespace.strip("/")}']
+
+
 def main(args: list[str] | None = None) -> int:
     """Record until SIGINT/SIGTERM (or ``--duration``); exit 2 with one line on errors."""
-    return run(Recorder, '', args, cli=_cli)
+    return run(Recorder, '', _namespace_as_remap(sys.argv[1:] if args is None else list(args)),
+               cli=_cli)
 
 
 if __name__ == '__main__':

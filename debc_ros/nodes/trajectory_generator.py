@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import math
 
-from debc_ros.contract import CLOCK, PLANT_STATUS, PlantState, REFERENCE
+from debc_ros.contract import CLOCK, PLANT_STATUS, PlantState, REFERENCE, relative
 from debc_ros.core.params import ParameterError, ParamSpec
 from debc_ros.core.reference import JointSinusoid, SinusoidReference
 from debc_ros.nodes.conversions import (DEPTH, reference_window_msg, sample_time,
@@ -125,14 +125,15 @@ class TrajectoryGenerator(SetupNode):
         self.period = 1.0 / p['rate']
         self.lookahead_ns = round(p['lookahead'] * 1e9)
         self._msg = None
-        self._pub = self.create_publisher(Float64MultiArray, REFERENCE, DEPTH)
+        self._pub = self.create_publisher(Float64MultiArray, relative(REFERENCE), DEPTH)
         self._last_tick = None
         self._next_k = 0               # first grid sample not sent yet
         if p['mode'] == 'lockstep':
-            self.create_subscription(Clock, CLOCK, self._on_clock, DEPTH)
+            self.create_subscription(Clock, relative(CLOCK), self._on_clock, DEPTH)
         else:
             self._origin_ns = None     # the plant's, from its status; None while it waits
-            self.create_subscription(Float64MultiArray, PLANT_STATUS, self._on_status, 10)
+            self.create_subscription(Float64MultiArray, relative(PLANT_STATUS), self._on_status,
+                                     10)
             self.wall = wall_clock()
             self.create_timer(p['window'] * self.period, self._on_tick, clock=self.wall)
         self.get_logger().info(f'{p["mode"]} at {p["rate"]:g} Hz: {self.reference}')

@@ -247,7 +247,8 @@ def test_metrics_json_holds_the_analysis(full_run, tmp_path):
     result = analyze(full_run[0], tmp_path / 'j', figures=False)
     data = json.loads((tmp_path / 'j' / 'metrics.json').read_text())
     assert data == {
-        'bag': str(full_run[0]), 'closed': True, 'truncated': False, 'metrics': result.metrics,
+        'bag': str(full_run[0]), 'namespace': '/', 'closed': True, 'truncated': False,
+        'metrics': result.metrics,
         'disturbance_rms_error': result.disturbance, 'segments': result.segments,
         'message_counts': dict(full_run[1]), 'figures': [],
         'warnings': []}

@@ -299,33 +299,40 @@ class LockstepRun:
     """
 
     def __init__(self, nodes, probe, controller_type: str, case: str = 'disturbed',
-                 plant_params: dict | None = None, **controller_params: Any) -> None:
+                 plant_params: dict | None = None, namespace: str = '',
+                 **controller_params: Any) -> None:
         from rosgraph_msgs.msg import Clock  # noqa: F401 (type support loaded before the run)
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64MultiArray
         self.probe = probe
         self.phases = [('start', time.monotonic())]
-        self.states = probe.subscribe('/joint_states', JointState)
-        self.commands = probe.subscribe('/controller/commands', Float64MultiArray)
-        self.telemetry = probe.subscribe(contract.TELEMETRY, Float64MultiArray)
-        self.status = probe.subscribe('/plant_simulator/status', Float64MultiArray)
+
+        def topic(name: str) -> str:
+            return contract.in_namespace(name, namespace)
+
+        ros_args = ('-r', f'__ns:=/{namespace.strip("/")}') if namespace else ()
+        self.states = probe.subscribe(topic(contract.JOINT_STATES), JointState)
+        self.commands = probe.subscribe(topic(contract.COMMANDS), Float64MultiArray)
+        self.telemetry = probe.subscribe(topic(contract.TELEMETRY), Float64MultiArray)
+        self.status = probe.subscribe(topic(contract.PLANT_STATUS), Float64MultiArray)
         # A generous watchdog: on a loaded machine a late command must not count as a dead
         # controller, or the run would stop being deterministic.
         # The paper's model unless told otherwise: simulate's default.
         plant = {**contract.PAPER_PLANT, **(plant_params or {})}
-        self.plant = nodes('plant_simulator', case=case, rate=RATE,
+        self.plant = nodes('plant_simulator', case=case, rate=RATE, ros_args=ros_args,
                            **contract.lockstep_plant_settings(), **plant)
         paper = contract.PAPER_CONTROLLER if plant == contract.PAPER_PLANT else {}
-        self.controller = nodes('controller', mode='lockstep', rate=RATE,
+        self.controller = nodes('controller', mode='lockstep', rate=RATE, ros_args=ros_args,
                                 controller_type=controller_type,
                                 **{**paper, **controller_params})
         wait_until(lambda: len(self.states) > 0, DISCOVERY_TIMEOUT, 'x_0 from the plant')
         self.phases.append(('x_0 received', time.monotonic()))
         probe.wait_matched(self.commands)
         probe.wait_matched(self.telemetry)
-        probe.wait_for_subscriber('/reference')
+        probe.wait_for_subscriber(topic(contract.REFERENCE))
         self.phases.append(('controller matched', time.monotonic()))
-        self.generator = nodes('trajectory_generator', mode='lockstep', rate=RATE)
+        self.generator = nodes('trajectory_generator', mode='lockstep', rate=RATE,
+                               ros_args=ros_args)
         self.processes = (self.controller, self.generator, self.plant)
 
     def stopped(self) -> bool:

@@ -23,6 +23,7 @@ PyPI, so the launch file runs here against stand-ins that record what it asks fo
 
 import ast
 import importlib.util
+import itertools
 from pathlib import Path
 import sys
 import types
@@ -191,7 +192,7 @@ def test_launch_file_arguments_and_nodes(monkeypatch):
     description = module.generate_launch_description()
     actions = description.args[0]
     arguments = {a.args[0]: a.kwargs for a in actions if 'default_value' in a.kwargs}
-    assert set(arguments) == {'controller_type', 'case', 'mode', 'bag'}
+    assert set(arguments) == {'controller_type', 'case', 'mode', 'bag', 'namespace'}
     assert sorted(arguments['controller_type']['choices']) == sorted(REGISTRY)
     assert arguments['controller_type']['default_value'] in REGISTRY
     assert set(arguments['mode']['choices']) == set(plant_simulator.LOOP_PARAMETERS[0].choices)
@@ -199,26 +200,32 @@ def test_launch_file_arguments_and_nodes(monkeypatch):
         assert (CONFIG / f'plant_{case}.yaml').exists()
     (function,) = [a for a in actions if 'function' in a.kwargs]
     scripts = _console_scripts()
-    for mode in ('realtime', 'lockstep'):
-        for bag in ('', 'runs/x'):
-            context = {'controller_type': 'smc', 'case': 'nominal', 'mode': mode, 'bag': bag}
-            started = function.kwargs['function'](context)
-            executables = [n.kwargs['executable'] for n in started]
-            assert set(executables) <= scripts
-            assert ('recorder' in executables) == bool(bag)
-            for node in started:
-                files = [p for p in node.kwargs['parameters'] if isinstance(p, str)]
-                assert all(Path(f).exists() for f in files), files
-                merged = {}
-                for p in node.kwargs['parameters']:
-                    if isinstance(p, dict):
-                        merged.update(p)
-                if node.kwargs['executable'] != 'plant_simulator':
-                    assert merged['use_sim_time'] == (mode == 'lockstep')
-                if node.kwargs['executable'] != 'recorder':
-                    assert merged['mode'] == mode
-                if node.kwargs['executable'] == 'controller':
-                    assert merged['controller_type'] == 'smc'
+    for mode, bag, namespace in itertools.product(('realtime', 'lockstep'), ('', 'runs/x'),
+                                                  ('', 'a/')):
+        context = {'controller_type': 'smc', 'case': 'nominal', 'mode': mode, 'bag': bag,
+                   'namespace': namespace}
+        started = function.kwargs['function'](context)
+        executables = [n.kwargs['executable'] for n in started]
+        assert set(executables) <= scripts
+        assert ('recorder' in executables) == bool(bag)
+        for node in started:
+            # One namespace for the whole loop; nodes on simulated time read its clock.
+            assert node.kwargs['namespace'] == ('/a' if namespace else '/')
+            if node.kwargs['executable'] != 'plant_simulator':
+                assert node.kwargs['remappings'] == ([('/clock', '/a/clock')] if namespace
+                                                     else [])
+            files = [p for p in node.kwargs['parameters'] if isinstance(p, str)]
+            assert all(Path(f).exists() for f in files), files
+            merged = {}
+            for p in node.kwargs['parameters']:
+                if isinstance(p, dict):
+                    merged.update(p)
+            if node.kwargs['executable'] != 'plant_simulator':
+                assert merged['use_sim_time'] == (mode == 'lockstep')
+            if node.kwargs['executable'] != 'recorder':
+                assert merged['mode'] == mode
+            if node.kwargs['executable'] == 'controller':
+                assert merged['controller_type'] == 'smc'
 
 
 _PLAIN_PROFILE = """<?xml version="1.0" encoding="UTF-8"?>

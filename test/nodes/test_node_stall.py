@@ -127,6 +127,9 @@ def test_runtime_parameters_of_the_plant_act_when_set_from_another_process(nodes
     assert status_of(status)['state'] == harness.RUNNING
 
     trips = status_of(status)['watchdog_trips']
+    # Only the statuses from here on: a ROS tool joining above may have tripped the watchdog
+    # once already, while the action was still brake (docs/measurements.md, "Fast DDS").
+    since_kill = len(status)
     killed = time.time()
     controller.send(signal.SIGKILL)
     controller.wait()
@@ -137,7 +140,7 @@ def test_runtime_parameters_of_the_plant_act_when_set_from_another_process(nodes
                f'"{line}" in the plant log')
     count = len(status)
     wait_until(lambda: len(status) > count + 5, 10.0, 'status during the timeout')
-    during = [s for s in statuses(status) if s['state'] == harness.COMMAND_TIMEOUT]
+    during = [s for s in statuses(status)[since_kill:] if s['state'] == harness.COMMAND_TIMEOUT]
     assert all(s['braking'] == 0.0 for s in during), 'zero current: no holding brake'
     assert status_of(status)['watchdog_trips'] == trips + 1
 

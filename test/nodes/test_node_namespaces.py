@@ -1,0 +1,86 @@
+# Copyright 2026 The debc_ros Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Two loops in one ROS graph, each in its own namespace (``-r __ns:=/a``), as a user starts them.
+
+Cross-talk would show at once: in lockstep each plant steps once per command, so a state or a
+command of the other loop would change the run. Each loop must equal the offline simulator to
+the last bit, nothing may appear on the root names, and the recorder of one namespace records
+that loop alone.
+"""
+
+import signal
+
+from debc_ros import contract
+from debc_ros.bag.analyze import analyze
+from debc_ros.bag.reader import read_run
+from debc_ros.core.simulator import simulate
+import node_harness as harness
+import numpy as np
+import pytest
+
+
+nodes, probe = harness.nodes, harness.probe
+
+pytestmark = pytest.mark.ros
+
+DURATION = 1.5
+LAWS = {'/a': 'debc', '/b': 'smc'}
+
+
+def test_two_namespaced_loops_run_side_by_side_without_cross_talk(nodes, probe, tmp_path):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    root_states = probe.subscribe(contract.JOINT_STATES, JointState)
+    root_commands = probe.subscribe(contract.COMMANDS, Float64MultiArray)
+    diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
+    bag = tmp_path / 'a_bag'
+    recorder = nodes('recorder', '-o', str(bag), '--namespace', 'a')
+    runs = {ns: harness.LockstepRun(nodes, probe, law, namespace=ns) for ns, law in LAWS.items()}
+    for run in runs.values():
+        run.wait_for_time(DURATION)
+    for run in runs.values():
+        run.stop(signal.SIGINT)
+    assert recorder.stop() == 0, 'recorder exit status'
+
+    for ns, run in runs.items():
+        states = run.samples(DURATION)
+        x = np.array([(m.position[0], m.velocity[0], m.position[1], m.velocity[1])
+                      for _, m, _ in states])
+        u = np.array(run.command_values(len(states)))
+        sim = simulate(LAWS[ns], 'disturbed', duration=DURATION, rate=harness.RATE,
+                       delay_steps=0)
+        np.testing.assert_array_equal(x, sim.x, err_msg=f'{ns}: states')
+        np.testing.assert_array_equal(u, sim.u, err_msg=f'{ns}: commands')
+    assert (len(root_states), len(root_commands)) == (0, 0), 'messages on the root names'
+    assert probe.node.count_publishers(contract.JOINT_STATES) == 0
+
+    names = {s.name for m in diagnostics.messages() for s in m.status}
+    assert {'a/plant_simulator: arm', 'b/plant_simulator: arm', 'a/controller: law',
+            'b/controller: law'} <= names, names
+
+    # The recorder started with --namespace a holds /a's loop and nothing of /b's: each state it
+    # wrote is the simulator's at that state's stamp (it may have joined after x_0).
+    run = read_run(bag)
+    assert run.namespace == '/a'
+    assert all(topic.startswith('/a/') for topic in run.topics), sorted(run.topics)
+    states = run.joint_states
+    k = np.round(states.stamp * harness.RATE).astype(int)
+    sim = simulate('debc', 'disturbed', duration=DURATION, rate=harness.RATE, delay_steps=0)
+    inside = k <= round(DURATION * harness.RATE)
+    assert inside.sum() > 0 and k.max() >= round(DURATION * harness.RATE), 'recorded states'
+    np.testing.assert_array_equal(states.position[inside], sim.x[k[inside]][:, [0, 2]])
+    assert analyze(bag, figures=False).namespace == '/a'

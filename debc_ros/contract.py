@@ -41,14 +41,14 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = ['CLOCK', 'COMMANDS', 'DIAGNOSTICS_OLD', 'DISTURBANCE', 'DISTURBANCE_LABELS',
-           'JOINT_NAMES', 'JOINT_STATES', 'LOOP_STATS_LABELS', 'LOOP_STATS_OLD',
-           'PLANT_STATUS', 'PLANT_STATUS_LABELS', 'PUBLISHED_BY', 'PlantState', 'RECORDER_STATUS',
-           'REFERENCE', 'REFERENCE_LABELS', 'RUN_TOPICS', 'SAMPLE_DIM', 'TELEMETRY', 'TIME',
-           'TYPES', 'LOCKSTEP_COMMAND_TIMEOUT', 'LayoutError', 'PAPER_CONTROLLER', 'PAPER_PLANT',
-           'RECORDER_LAG',
-           'in_namespace', 'labelled_values', 'lockstep_plant_settings', 'namespaces',
-           'normalize_namespace', 'parse_labels', 'parse_window', 'relative', 'window_dims']
+__all__ = ['CLOCK', 'COMMANDS', 'CONTROLLER_STATUS', 'CONTROLLER_STATUS_LABELS',
+           'DIAGNOSTICS_OLD', 'DISTURBANCE', 'DISTURBANCE_LABELS', 'in_namespace', 'JOINT_NAMES',
+           'JOINT_STATES', 'labelled_values', 'LayoutError', 'LOCKSTEP_COMMAND_TIMEOUT',
+           'lockstep_plant_settings', 'LOOP_STATS_LABELS', 'LOOP_STATS_OLD', 'namespaces',
+           'normalize_namespace', 'ORIGIN_SOURCES', 'PAPER_CONTROLLER', 'PAPER_PLANT',
+           'parse_labels', 'parse_window', 'PLANT_STATUS', 'PLANT_STATUS_LABELS', 'PlantState',
+           'PUBLISHED_BY', 'RECORDER_LAG', 'RECORDER_STATUS', 'REFERENCE', 'REFERENCE_LABELS',
+           'relative', 'RUN_TOPICS', 'SAMPLE_DIM', 'TELEMETRY', 'TIME', 'TYPES', 'window_dims']
 
 JOINT_NAMES = ('phi', 'ell')
 
@@ -58,6 +58,7 @@ COMMANDS = '/controller/commands'
 TELEMETRY = '/controller/telemetry'
 DISTURBANCE = '/plant_simulator/disturbance'
 PLANT_STATUS = '/plant_simulator/status'
+CONTROLLER_STATUS = '/controller/status'
 RECORDER_STATUS = '/recorder/status'
 CLOCK = '/clock'
 # Per-sample topics of bags recorded before the windowed layout; still read.
@@ -70,6 +71,7 @@ CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
 
 TYPES = {JOINT_STATES: JOINT_STATE_TYPE, REFERENCE: ARRAY_TYPE, COMMANDS: ARRAY_TYPE,
          TELEMETRY: ARRAY_TYPE, DISTURBANCE: ARRAY_TYPE, PLANT_STATUS: ARRAY_TYPE,
+         CONTROLLER_STATUS: ARRAY_TYPE,
          RECORDER_STATUS: ARRAY_TYPE, CLOCK: CLOCK_TYPE, DIAGNOSTICS_OLD: ARRAY_TYPE,
          LOOP_STATS_OLD: ARRAY_TYPE}
 
@@ -77,10 +79,12 @@ TYPES = {JOINT_STATES: JOINT_STATE_TYPE, REFERENCE: ARRAY_TYPE, COMMANDS: ARRAY_
 PUBLISHED_BY = {JOINT_STATES: 'plant_simulator', DISTURBANCE: 'plant_simulator',
                 PLANT_STATUS: 'plant_simulator', CLOCK: 'plant_simulator',
                 REFERENCE: 'trajectory_generator', COMMANDS: 'controller',
-                TELEMETRY: 'controller', RECORDER_STATUS: 'recorder'}
+                TELEMETRY: 'controller', CONTROLLER_STATUS: 'controller',
+                RECORDER_STATUS: 'recorder'}
 
 # What a run consists of: the recorder's default selection.
-RUN_TOPICS = (JOINT_STATES, REFERENCE, COMMANDS, TELEMETRY, DISTURBANCE, PLANT_STATUS)
+RUN_TOPICS = (JOINT_STATES, REFERENCE, COMMANDS, TELEMETRY, DISTURBANCE, PLANT_STATUS,
+              CONTROLLER_STATUS)
 
 
 def relative(topic: str) -> str:
@@ -151,6 +155,14 @@ PLANT_STATUS_LABELS = ('state', 'origin', 'time', 'commands', 'rejected_nonfinit
                        'rejected_length', 'watchdog_trips', 'steps', 'late_ticks',
                        'missed_steps', 'held_commands', 'saturated_steps', 'contact_steps',
                        'resets', 'discarded_after_reset', 'contact', 'braking', 'latch_delay')
+
+# Status of the controller (stamped, labelled; transient local, so a node that joins late gets
+# the last one): origin = stamp (s) of plant time 0 as the controller uses it, NaN until known.
+# With the package's plant it is the plant's origin; with any other robot (no plant status) it
+# is the stamp of the first state the controller answered, which is plant time 0 (the
+# trajectory generator follows it). source: ORIGIN_SOURCES.index of where it came from.
+CONTROLLER_STATUS_LABELS = ('origin', 'source')
+ORIGIN_SOURCES = ('none', 'plant status', 'first answered state')
 
 
 # Lockstep runs: a late command on a loaded machine must not count as a dead controller (the run

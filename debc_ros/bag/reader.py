@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Union
 
-from debc_ros.contract import (DIAGNOSTICS_OLD, LayoutError, LOOP_STATS_LABELS,
+from debc_ros.contract import (CONTROLLER_STATUS, DIAGNOSTICS_OLD, LayoutError, LOOP_STATS_LABELS,
                                LOOP_STATS_OLD, namespaces, normalize_namespace, parse_window,
                                PLANT_STATUS, REFERENCE_LABELS, TELEMETRY)
 import numpy as np
@@ -222,15 +222,17 @@ class RunData:
 
         The windowed topics carry plant time; states carry their stamp, which in realtime is
         origin + plant time. Each state takes the origin of the newest plant status received
-        before it (a reset moves it); bags of the older layout keep their stamps.
+        before it (a reset moves it), or, for a robot without that status, of the controller's
+        status; bags of the older layout keep their stamps.
         """
-        status = self.status
-        if status is None or 'origin' not in status.names:
+        for status in (self.status, self._typed(CONTROLLER_STATUS, ArraySeries)):
+            if status is not None and 'origin' in status.names and \
+                    np.isfinite(status.column('origin')).any():
+                break
+        else:
             return stamps
         origin = status.column('origin')
         ok = np.isfinite(origin)
-        if not ok.any():
-            return stamps
         times, origin = status.t[ok], origin[ok]
         i = np.searchsorted(times, t, side='right') - 1
         return stamps - origin[np.clip(i, 0, None)]

@@ -51,14 +51,16 @@ import threading
 import time
 from typing import NamedTuple
 
-from debc_ros.contract import (COMMANDS, JOINT_STATES, LOOP_STATS_LABELS, PLANT_STATUS,
-                               PlantState, REFERENCE, relative, TELEMETRY, TIME)
+from debc_ros.contract import (COMMANDS, CONTROLLER_STATUS, CONTROLLER_STATUS_LABELS,
+                               JOINT_NAMES, JOINT_STATES, LOOP_STATS_LABELS, ORIGIN_SOURCES,
+                               PLANT_STATUS, PlantState, REFERENCE, relative, TELEMETRY, TIME)
 from debc_ros.core.controllers import Controller, DEFAULT_LAW, make_controller, REGISTRY
 from debc_ros.core.model import DEFAULT_EFFORT_LIMITS, PlantLimits
-from debc_ros.core.params import ParamSpec
+from debc_ros.core.params import ParameterError, ParamSpec
 from debc_ros.core.reference import ReferenceSample
-from debc_ros.nodes.conversions import (command_cdr, DEPTH, reference_rows, sample_time,
-                                        seconds_to_ns, stamped_from_msg, state_from_cdr, Window)
+from debc_ros.nodes.conversions import (command_cdr, DEPTH, fill_stamped, LATCHED, reference_rows,
+                                        sample_time, seconds_to_ns, stamped_array_msg,
+                                        stamped_from_msg, state_from_cdr, Window)
 from debc_ros.nodes.diagnostics import DiagnosticsPublisher
 from debc_ros.nodes.plant_loop import RESET_GRACE
 from debc_ros.nodes.runtime import run, SetupNode, wall_clock
@@ -89,6 +91,9 @@ CONTROLLER_PARAMETERS = (
               "the paper's model; set it to the plant's effort_limits", 1.0e-9, 1.0e9),
     ParamSpec('telemetry_window', 20, 'samples per /controller/telemetry message (windowed '
               'layout, docs/interfaces.md)', 1, 10000, read_only=True),
+    ParamSpec('joints', list(JOINT_NAMES), 'names of the phi and the ell joint in the '
+              "JointState messages, in that order (the message's order does not matter, other "
+              'joints are ignored); commands are [u_phi, u_ell]', read_only=True, of=str),
 )
 
 # A period longer than this many nominal periods counts as an overrun.
@@ -189,6 +194,10 @@ class ControllerNode(SetupNode):
         self.delay_steps = 0 if self.lockstep else 1
         self.period_ns = round(1e9 / p['rate'])
         self.period = 1.0 / p['rate']
+        self.joints = tuple(p['joints'])
+        if len(self.joints) != 2 or self.joints[0] == self.joints[1]:
+            raise ParameterError(f'joints must name two different joints (phi, ell), got '
+                                 f'{list(self.joints)}')
         for name in REGISTRY:
             self._build(name)
         self.params.add_check(self._check)
@@ -216,6 +225,12 @@ class ControllerNode(SetupNode):
         self._origin_ns = 0 if self.lockstep else None
 
         self._cmd_pub = self.create_publisher(Float64MultiArray, relative(COMMANDS), DEPTH)
+        # The origin of plant time as this controller uses it, kept for nodes that join late:
+        # the trajectory generator of a robot without the plant's status follows it.
+        self._status_pub = self.create_publisher(Float64MultiArray, relative(CONTROLLER_STATUS),
+                                                 LATCHED)
+        self._status_msg = stamped_array_msg(CONTROLLER_STATUS_LABELS)
+        self._published_origin = None
         self._telemetry_pub = self.create_publisher(Float64MultiArray, relative(TELEMETRY),
                                                     DEPTH)
         self._telemetry = None
@@ -238,6 +253,7 @@ class ControllerNode(SetupNode):
             self.create_timer(STARVED_AFTER, self._check_starved, clock=self.wall)
         else:
             self.create_timer(SILENT_AFTER, self._check_silent, clock=self.wall)
+        self._publish_status()
         self.get_logger().info(f'{p["mode"]} at {p["rate"]:g} Hz, {p["controller_type"]}, '
                                f'delay {self.delay_steps} sample(s)')
 
@@ -305,10 +321,26 @@ class ControllerNode(SetupNode):
         waiting = status.get('state') == PlantState.WAITING
         self._origin_ns = None if waiting or not math.isfinite(origin) else \
             round(origin * 1e9 / self.period_ns) * self.period_ns
+        if self._origin_ns != self._published_origin:
+            self._publish_status()
+
+    def _publish_status(self) -> None:
+        """~/status: the origin of plant time in use (the plant's, or the first state's)."""
+        if self._origin_ns is not None:
+            origin, source = self._origin_ns, ORIGIN_SOURCES.index('plant status')
+        elif self._last_stamp >= 0 and not self.lockstep:
+            origin, source = self._first_stamp, ORIGIN_SOURCES.index('first answered state')
+        else:
+            origin, source = None, 0
+        self._published_origin = origin
+        value = math.nan if origin is None else origin / 1e9
+        self._status_pub.publish(fill_stamped(
+            self._status_msg, self.get_clock().now().nanoseconds / 1e9,
+            (value, float(source))))
 
     def _on_state(self, data: bytes) -> None:
         try:
-            stamp, x = state_from_cdr(data)
+            stamp, x = state_from_cdr(data, self.joints)
         except ValueError as error:
             self.get_logger().warning(f'state ignored: {error}', throttle_duration_sec=1.0)
             return
@@ -333,6 +365,9 @@ class ControllerNode(SetupNode):
             t_ns = 0 if self._last_stamp < 0 else stamp - self._first_stamp
         else:
             t_ns = stamp - self._origin_ns
+        # On the sample grid: the plant's stamps are, another robot's may jitter (any offset
+        # under half a period maps a state to its own grid instant).
+        t_ns = (t_ns + self.period_ns // 2) // self.period_ns * self.period_ns
         if t_ns <= self._last_stamp:
             self._counts['stale_states'] += 1
             return
@@ -455,6 +490,8 @@ class ControllerNode(SetupNode):
             latency = (time.time_ns() - state.stamp) / 1e9
             if self._last_stamp < 0 and self._origin_ns is None:
                 self._first_stamp = state.stamp
+                self._last_stamp = t_ns
+                self._publish_status()
         self._last_u = (u1, u2)
         self._last_stamp = t_ns
         self._samples += 1

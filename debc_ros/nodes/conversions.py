@@ -32,10 +32,12 @@ from debc_ros.contract import (JOINT_NAMES, LayoutError, parse_labels, parse_win
                                REFERENCE_LABELS, TIME, window_dims)
 from debc_ros.core.reference import ReferenceSample
 import numpy as np
+from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
 __all__ = ['CommandLengthError', 'CommandValueError', 'DEPTH', 'JOINT_NAMES', 'JOINT_STATE_SIZE',
+           'LATCHED',
            'command_cdr', 'command_from_cdr', 'joint_state_cdr', 'state_from_cdr',
            'REFERENCE_DIMS', 'StampedArray', 'Window', 'command_from_msg', 'command_msg',
            'fill_stamped', 'header_stamp_ns', 'joint_state_msg', 'ns_to_seconds', 'ns_to_time',
@@ -52,6 +54,11 @@ _NS = 1_000_000_000
 # samples a reader has not acknowledged once its history is full, and the trajectory generator
 # sends look-ahead windows in bursts; 1000 samples is one second at 1 kHz.
 DEPTH = 1000
+
+# The controller's status: the last one kept for subscribers that join later (the origin of
+# plant time), reliable and transient local like a latched ROS 1 topic.
+LATCHED = QoSProfile(depth=1, reliability=QoSReliabilityPolicy.RELIABLE,
+                     durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class CommandLengthError(ValueError):
@@ -112,20 +119,22 @@ def joint_state_msg(stamp_ns: int, x: Sequence[float], u: Sequence[float],
     return msg
 
 
-def state_from_joint_state(msg: JointState) -> tuple[int, tuple[float, float, float, float]]:
+def state_from_joint_state(msg: JointState, joints: Sequence[str] = JOINT_NAMES
+                           ) -> tuple[int, tuple[float, float, float, float]]:
     """
     (stamp ns, x) from ``/joint_states``; joints are found by name, in any order.
 
+    ``joints`` names the phi and the ell joint in the message; other joints are ignored.
     Raises ValueError for missing joints or non-finite values, which a controller must never use.
     """
     names = list(msg.name)
-    if names == ['phi', 'ell']:
+    if names == list(joints):
         i, j = 0, 1
     else:
         try:
-            i, j = names.index('phi'), names.index('ell')
+            i, j = names.index(joints[0]), names.index(joints[1])
         except ValueError:
-            msg_text = f'joint state names {names} lack phi or ell'
+            msg_text = f'joint state names {names} lack {joints[0]} or {joints[1]}'
             raise ValueError(msg_text) from None
     if len(msg.position) <= max(i, j) or len(msg.velocity) <= max(i, j):
         msg_text = (f'joint state has {len(msg.position)} positions and {len(msg.velocity)} '
@@ -360,7 +369,8 @@ def command_cdr(u1: float, u2: float) -> bytes:
     return _COMMAND.pack(_CDR_LE, 0, 0, 2, u1, u2)
 
 
-def state_from_cdr(data: bytes) -> tuple[int, tuple[float, float, float, float]]:
+def state_from_cdr(data: bytes, joints: Sequence[str] = JOINT_NAMES
+                   ) -> tuple[int, tuple[float, float, float, float]]:
     """
     (stamp ns, x) of a ``/joint_states`` message in wire form; same checks as the message form.
 
@@ -368,7 +378,7 @@ def state_from_cdr(data: bytes) -> tuple[int, tuple[float, float, float, float]]
     deserialized and read by name.
     """
     if len(data) == JOINT_STATE_SIZE and data[:4] == _CDR_LE and \
-            data[12:12 + len(_JS_FIXED)] == _JS_FIXED:
+            data[12:12 + len(_JS_FIXED)] == _JS_FIXED and tuple(joints) == JOINT_NAMES:
         sec, nanosec = _JS_STAMP.unpack_from(data, 4)
         phi, ell, _, phi_dot, ell_dot = _JS_VALUES.unpack_from(data, _JS_VALUES_AT)
         x = (phi, phi_dot, ell, ell_dot)
@@ -377,7 +387,7 @@ def state_from_cdr(data: bytes) -> tuple[int, tuple[float, float, float, float]]
             raise ValueError(msg_text)
         return sec * _NS + nanosec, x
     from rclpy.serialization import deserialize_message
-    return state_from_joint_state(deserialize_message(data, JointState))
+    return state_from_joint_state(deserialize_message(data, JointState), joints)
 
 
 def header_stamp_ns(data: bytes) -> int:

@@ -24,11 +24,15 @@ of rows ``(t, ref(t))`` on the plant's sample grid t = k / rate, sent ahead of t
   ``clock_every`` steps). On a tick t it publishes one window with every grid sample up to
   t + ``lookahead`` not sent yet, so the sample for each state is there before the state; a
   repeated tick (the plant re-sending x_0 while nodes discover each other) re-sends the window.
-* ``realtime``: a wall-clock timer every ``window`` samples publishes the rows up to plant
-  time + ``lookahead``, plant time being the system clock minus the plant's ``origin`` from
-  ``/plant_simulator/status`` (0 while the plant waits for its first command). When the
-  origin changes (a plant restarted or reset), the generator starts again from the new plant
-  time.
+* ``realtime``: a timer every ``window`` samples publishes the rows up to plant time +
+  ``lookahead``, plant time being the node's clock (the system clock, or simulated time with
+  ``use_sim_time``) minus the ``origin`` of plant time: the plant's, from
+  ``/plant_simulator/status`` (0 while the plant waits for its first command), or, for a robot
+  without that status, the controller's from ``/controller/status`` (the stamp of the first
+  state it answered). While no origin is known the first window is sent again and again, so
+  that the first state finds its reference at t = 0. When the origin changes (a plant
+  restarted or reset, a controller restarted), the generator starts again from the new plant
+  time; when the controller that set it is gone, it waits at t = 0 again.
 
 The grid is the plant's only if ``rate`` equals the plant's rate (the launch file passes one
 value to both). Trajectory parameters may change at runtime; samples already sent keep their
@@ -39,12 +43,13 @@ from __future__ import annotations
 
 import math
 
-from debc_ros.contract import CLOCK, PLANT_STATUS, PlantState, REFERENCE, relative
+from debc_ros.contract import (CLOCK, CONTROLLER_STATUS, PLANT_STATUS, PlantState, REFERENCE,
+                               relative)
 from debc_ros.core.params import ParameterError, ParamSpec
 from debc_ros.core.reference import JointSinusoid, SinusoidReference
-from debc_ros.nodes.conversions import (DEPTH, reference_window_msg, sample_time,
-                                        stamped_from_msg, time_to_ns)
-from debc_ros.nodes.runtime import run, SetupNode, wall_clock
+from debc_ros.nodes.conversions import (DEPTH, LATCHED, reference_window_msg, sample_time,
+                                        seconds_to_ns, stamped_from_msg, time_to_ns)
+from debc_ros.nodes.runtime import run, SetupNode
 from debc_ros.nodes.schema import BESIDE_LOOP_PARAMETERS, describe, NodeParameters, usage
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
@@ -131,11 +136,16 @@ class TrajectoryGenerator(SetupNode):
         if p['mode'] == 'lockstep':
             self.create_subscription(Clock, relative(CLOCK), self._on_clock, DEPTH)
         else:
-            self._origin_ns = None     # the plant's, from its status; None while it waits
+            self._origin_ns = None     # stamp (ns) of plant time 0; None while it is not known
+            self._plant_heard = False  # the plant's status, once heard, decides the origin
+            self._from_controller = False
             self.create_subscription(Float64MultiArray, relative(PLANT_STATUS), self._on_status,
                                      10)
-            self.wall = wall_clock()
-            self.create_timer(p['window'] * self.period, self._on_tick, clock=self.wall)
+            self._controller_status = self.create_subscription(
+                Float64MultiArray, relative(CONTROLLER_STATUS), self._on_controller_status,
+                LATCHED)
+            self.clock = self.get_clock()
+            self.create_timer(p['window'] * self.period, self._on_tick)
         self.get_logger().info(f'{p["mode"]} at {p["rate"]:g} Hz: {self.reference}')
 
     def _on_change(self, changes: dict) -> None:
@@ -171,29 +181,53 @@ class TrajectoryGenerator(SetupNode):
             status = stamped_from_msg(msg).as_dict()
         except ValueError:
             return
+        self._plant_heard = True
+        self._from_controller = False
         origin = status.get('origin', math.nan)
         waiting = status.get('state') == PlantState.WAITING
-        origin_ns = None if waiting or not math.isfinite(origin) else \
-            round(origin * 1e9 / self.period_ns) * self.period_ns
+        self._follow(None if waiting or not math.isfinite(origin) else
+                     round(origin * 1e9 / self.period_ns) * self.period_ns)
+
+    def _on_controller_status(self, msg: Float64MultiArray) -> None:
+        """Follow the controller's origin when no plant status says otherwise (any robot)."""
+        if self._plant_heard:
+            return
+        try:
+            origin = stamped_from_msg(msg).as_dict().get('origin', math.nan)
+        except ValueError:
+            return
+        if math.isfinite(origin):
+            if not self._from_controller:
+                self.get_logger().info(f'plant time 0 at stamp {origin:.6f} s, from '
+                                       f'{self._controller_status.topic_name}')
+            self._from_controller = True
+            self._follow(seconds_to_ns(origin))
+
+    def _follow(self, origin_ns: int | None) -> None:
         if origin_ns != self._origin_ns:
             # A waiting plant is at t = 0; a running one (started, joined late, restarted or
             # reset) is at its present: continue from there, never resend its past.
             if origin_ns is None:
                 self._next_k = 0
             else:
-                present = max(0, (self.wall.now().nanoseconds - origin_ns) // self.period_ns)
+                present = max(0, (self.clock.now().nanoseconds - origin_ns) // self.period_ns)
                 self._next_k = max(self._next_k if self._origin_ns is None else 0, present)
             self._origin_ns = origin_ns
             self._on_tick()
 
     def _on_tick(self) -> None:
         last = self.lookahead_ns // self.period_ns
+        if self._from_controller and not self._controller_status.get_publisher_count():
+            # The controller that set the origin is gone: its successor starts at t = 0.
+            self.get_logger().info('the controller left: waiting at plant time 0 again')
+            self._from_controller = False
+            self._origin_ns, self._next_k = None, 0
         if self._origin_ns is None:
             # The plant waits at t = 0: re-send the first window for subscribers that are
             # still matching, as lockstep's plant re-sends x_0.
             self._publish(0, last)
             return
-        now_ns = max(0, self.wall.now().nanoseconds - self._origin_ns)
+        now_ns = max(0, self.clock.now().nanoseconds - self._origin_ns)
         self._publish(self._next_k, last + now_ns // self.period_ns)
 
 

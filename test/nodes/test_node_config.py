@@ -73,6 +73,8 @@ def parameters_of(name: str) -> tuple[str, dict]:
 def ros_accepts(spec, value) -> bool:
     """Whether rclpy would take this YAML value for the spec's declared type."""
     kind = type(spec.default)
+    if kind is list and spec.of is str:
+        return isinstance(value, list) and all(isinstance(v, str) for v in value)
     if kind is list:
         return isinstance(value, list) and all(
             isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)

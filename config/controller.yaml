@@ -8,6 +8,8 @@ controller:
     effort_limits: [400.0, 500.0] # the plant's current limits [u1_max, u2_max] (A), which every law is told (anti-windup); empty: none, as the paper's model; set it to the plant's effort_limits [1e-09, 1000000000.0]
     telemetry_window: 20     # samples per /controller/telemetry message (windowed layout, docs/interfaces.md) [1, 10000]
     joints: [phi, ell]       # names of the phi and the ell joint in the JointState messages, in that order (the message's order does not matter, other joints are ignored); commands are [u_phi, u_ell]
+    display_rate: 30.0       # Hz of plant time at which ~/markers (the arm and its reference) and ~/tracking (e, u) are published, for RViz2 and Foxglove; 0: neither [0.0, 1000.0]
+    frame_id: base_link      # frame of the markers (no transforms are broadcast: the markers carry the pose)
     debc:
       preset: tuned            # preset of debc whose values the gains not set explicitly take
       k1: 48.0                 # phi error-rate gain (1/s) [0.0, 10000.0]

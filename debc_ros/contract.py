@@ -41,14 +41,15 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = ['CLOCK', 'COMMANDS', 'CONTROLLER_STATUS', 'CONTROLLER_STATUS_LABELS',
-           'DIAGNOSTICS_OLD', 'DISTURBANCE', 'DISTURBANCE_LABELS', 'in_namespace', 'JOINT_NAMES',
-           'JOINT_STATES', 'labelled_values', 'LayoutError', 'LOCKSTEP_COMMAND_TIMEOUT',
-           'lockstep_plant_settings', 'LOOP_STATS_LABELS', 'LOOP_STATS_OLD', 'namespaces',
-           'normalize_namespace', 'ORIGIN_SOURCES', 'PAPER_CONTROLLER', 'PAPER_PLANT',
-           'parse_labels', 'parse_window', 'PLANT_STATUS', 'PLANT_STATUS_LABELS', 'PlantState',
-           'PUBLISHED_BY', 'RECORDER_LAG', 'RECORDER_STATUS', 'REFERENCE', 'REFERENCE_LABELS',
-           'relative', 'RUN_TOPICS', 'SAMPLE_DIM', 'TELEMETRY', 'TIME', 'TYPES', 'window_dims']
+__all__ = ['CLOCK', 'COMMANDS', 'CONTROLLER_STATUS', 'CONTROLLER_STATUS_LABELS', 'DIAGNOSTICS_OLD',
+           'DISTURBANCE', 'DISTURBANCE_LABELS', 'in_namespace', 'JOINT_NAMES', 'JOINT_STATES',
+           'labelled_values', 'LATCHED_TOPICS', 'LayoutError', 'LOCKSTEP_COMMAND_TIMEOUT',
+           'lockstep_plant_settings', 'LOOP_STATS_LABELS', 'LOOP_STATS_OLD', 'MARKERS',
+           'namespaces', 'normalize_namespace', 'ORIGIN_SOURCES', 'PAPER_CONTROLLER',
+           'PAPER_PLANT', 'parse_labels', 'parse_window', 'PLANT_STATUS', 'PLANT_STATUS_LABELS',
+           'PlantState', 'PUBLISHED_BY', 'RECORDER_LAG', 'RECORDER_STATUS', 'REFERENCE',
+           'REFERENCE_LABELS', 'relative', 'ROBOT_DESCRIPTION', 'RUN_TOPICS', 'SAMPLE_DIM',
+           'TELEMETRY', 'TIME', 'TRACKING', 'TRACKING_LABELS', 'TYPES', 'window_dims']
 
 JOINT_NAMES = ('phi', 'ell')
 
@@ -59,6 +60,9 @@ TELEMETRY = '/controller/telemetry'
 DISTURBANCE = '/plant_simulator/disturbance'
 PLANT_STATUS = '/plant_simulator/status'
 CONTROLLER_STATUS = '/controller/status'
+MARKERS = '/controller/markers'
+TRACKING = '/controller/tracking'
+ROBOT_DESCRIPTION = '/robot_description'
 RECORDER_STATUS = '/recorder/status'
 CLOCK = '/clock'
 # Per-sample topics of bags recorded before the windowed layout; still read.
@@ -68,23 +72,32 @@ LOOP_STATS_OLD = '/controller/loop_stats'
 JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
 ARRAY_TYPE = 'std_msgs/msg/Float64MultiArray'
 CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
+MARKERS_TYPE = 'visualization_msgs/msg/MarkerArray'
+STRING_TYPE = 'std_msgs/msg/String'
 
 TYPES = {JOINT_STATES: JOINT_STATE_TYPE, REFERENCE: ARRAY_TYPE, COMMANDS: ARRAY_TYPE,
          TELEMETRY: ARRAY_TYPE, DISTURBANCE: ARRAY_TYPE, PLANT_STATUS: ARRAY_TYPE,
-         CONTROLLER_STATUS: ARRAY_TYPE,
+         CONTROLLER_STATUS: ARRAY_TYPE, MARKERS: MARKERS_TYPE, TRACKING: ARRAY_TYPE,
+         ROBOT_DESCRIPTION: STRING_TYPE,
          RECORDER_STATUS: ARRAY_TYPE, CLOCK: CLOCK_TYPE, DIAGNOSTICS_OLD: ARRAY_TYPE,
          LOOP_STATS_OLD: ARRAY_TYPE}
 
 # The node that publishes each topic of a run.
 PUBLISHED_BY = {JOINT_STATES: 'plant_simulator', DISTURBANCE: 'plant_simulator',
                 PLANT_STATUS: 'plant_simulator', CLOCK: 'plant_simulator',
+                ROBOT_DESCRIPTION: 'plant_simulator', MARKERS: 'controller',
+                TRACKING: 'controller',
                 REFERENCE: 'trajectory_generator', COMMANDS: 'controller',
                 TELEMETRY: 'controller', CONTROLLER_STATUS: 'controller',
                 RECORDER_STATUS: 'recorder'}
 
+# Published reliable and transient local (the last message kept for late joiners, like a latched
+# ROS 1 topic); subscribers that need the last one subscribe so too.
+LATCHED_TOPICS = (CONTROLLER_STATUS, ROBOT_DESCRIPTION)
+
 # What a run consists of: the recorder's default selection.
 RUN_TOPICS = (JOINT_STATES, REFERENCE, COMMANDS, TELEMETRY, DISTURBANCE, PLANT_STATUS,
-              CONTROLLER_STATUS)
+              CONTROLLER_STATUS, TRACKING, MARKERS, ROBOT_DESCRIPTION)
 
 
 def relative(topic: str) -> str:
@@ -163,6 +176,10 @@ PLANT_STATUS_LABELS = ('state', 'origin', 'time', 'commands', 'rejected_nonfinit
 # trajectory generator follows it). source: ORIGIN_SOURCES.index of where it came from.
 CONTROLLER_STATUS_LABELS = ('origin', 'source')
 ORIGIN_SOURCES = ('none', 'plant status', 'first answered state')
+
+# What a viewer plots (stamped, labelled, at the controller's display_rate): e = q - q_d of the
+# state it answered (rad, m) and the input it sent (A).
+TRACKING_LABELS = ('e_phi', 'e_ell', 'u1', 'u2')
 
 
 # Lockstep runs: a late command on a loaded machine must not count as a dead controller (the run

@@ -456,7 +456,9 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
     scenario: dict = {}
     traces = None
     try:
-        result = analyze(bag, out_dir / 'analysis', end=duration)
+        # The report shows the arm moving in the disturbed case, the paper's figures' case.
+        result = analyze(bag, out_dir / 'analysis', end=duration,
+                         animation=case == 'disturbed')
         metrics, figures, segments = result.metrics, list(result.figures), result.segments
         traces = (result.t, result.q - result.q_d, result.u)
         if saturation is not None and len(result.t) > 1:

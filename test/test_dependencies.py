@@ -48,6 +48,7 @@ DECLARED_AS = {
     'builtin_interfaces': ('builtin_interfaces', 'ros-builtin-interfaces'),
     'diagnostic_msgs': ('diagnostic_msgs', 'ros-diagnostic-msgs'),
     'std_srvs': ('std_srvs', 'ros-std-srvs'),
+    'visualization_msgs': ('visualization_msgs', 'ros-visualization-msgs'),
     'distributed': ('python3-distributed-pip', 'distributed'),
     'pandas': ('python3-pandas', 'pandas'),
     'dask': ('python3-dask-pip', 'dask'),

@@ -55,6 +55,12 @@ def test_single_lockstep_run_gives_bag_report_and_offline_match(tmp_path: Path):
     assert (bag / 'metadata.yaml').is_file()
     text = report.read_text()
     assert '| smc | disturbed | ROS |' in text and '![' in text
+    # The disturbed case shows the arm moving: 20 frames per second of the 2 s, played at 20 Hz.
+    from PIL import Image
+    gif = report.parent / 'smc_disturbed' / 'analysis' / 'arm.gif'
+    assert f'![smc disturbed arm]({gif.relative_to(report.parent)})' in text
+    with Image.open(gif) as image:
+        assert (image.n_frames, image.info['duration']) == (41, 50)
 
 
 def test_bad_arguments_are_one_line_errors(tmp_path: Path):

@@ -37,6 +37,7 @@ from typing import Any
 from debc_ros.core.metrics import compute_metrics
 import numpy as np
 
+from .animation import write_arm_gif
 from .errors import BagError
 from .reader import ArraySeries, read_run, RunData
 
@@ -263,14 +264,15 @@ def _figures(result: AnalysisResult, dist: dict[str, Any] | None, out_dir: Path)
 
 def analyze(path: Path | str, out_dir: Path | str | None = None, *, transient: float = 1.0,
             figures: bool = True, end: float | None = None,
-            namespace: str | None = None) -> AnalysisResult:
+            namespace: str | None = None, animation: bool = False) -> AnalysisResult:
     """
     Analyse one run's bag and write ``metrics.json`` (and PNG figures) into ``out_dir``.
 
     ``out_dir`` defaults to ``<bag>_analysis`` next to the bag. ``end`` (s after the first
     state) drops later samples, e.g. what a run recorded while it was being stopped. Raises
     BagError. ``namespace`` picks one run of a bag that holds several (loops in namespaces;
-    their analyses default to ``<bag>_analysis/<namespace>``).
+    their analyses default to ``<bag>_analysis/<namespace>``). ``animation`` adds ``arm.gif``,
+    the arm and its reference over the first seconds (debc_ros.bag.animation).
     """
     run = read_run(path, required=('/joint_states', '/reference'), namespace=namespace)
     ts, q, q_d, u, warnings = _align(run)
@@ -306,6 +308,8 @@ def analyze(path: Path | str, out_dir: Path | str | None = None, *, transient: f
         target.mkdir(parents=True, exist_ok=True)
         if figures:
             result.figures = _figures(result, dist, target)
+        if animation:
+            result.figures.append(write_arm_gif(target / 'arm.gif', t, q, q_d))
         payload = {
             'bag': str(run.path),
             'namespace': run.namespace or '/',
@@ -336,13 +340,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--no-figures', action='store_true', help='write metrics.json only')
     parser.add_argument('--end', type=float,
                         help='ignore samples later than this many seconds after the first')
+    parser.add_argument('--animation', action='store_true',
+                        help='also write arm.gif: the arm and its reference moving')
     parser.add_argument('--namespace', metavar='NS',
                         help='the run of namespace NS, for a bag that holds several')
     options = parser.parse_args(argv)
     try:
         result = analyze(options.bag, options.out_dir, transient=options.transient,
                          figures=not options.no_figures, end=options.end,
-                         namespace=options.namespace)
+                         namespace=options.namespace, animation=options.animation)
     except BagError as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2

@@ -52,9 +52,11 @@ import time
 from typing import NamedTuple
 
 from debc_ros.contract import (COMMANDS, CONTROLLER_STATUS, CONTROLLER_STATUS_LABELS,
-                               JOINT_NAMES, JOINT_STATES, LOOP_STATS_LABELS, ORIGIN_SOURCES,
-                               PLANT_STATUS, PlantState, REFERENCE, relative, TELEMETRY, TIME)
+                               JOINT_NAMES, JOINT_STATES, LOOP_STATS_LABELS, MARKERS,
+                               ORIGIN_SOURCES, PLANT_STATUS, PlantState, REFERENCE, relative,
+                               TELEMETRY, TIME, TRACKING, TRACKING_LABELS)
 from debc_ros.core.controllers import Controller, DEFAULT_LAW, make_controller, REGISTRY
+from debc_ros.core.description import BASE_FRAME
 from debc_ros.core.model import DEFAULT_EFFORT_LIMITS, PlantLimits
 from debc_ros.core.params import ParameterError, ParamSpec
 from debc_ros.core.reference import ReferenceSample
@@ -62,6 +64,7 @@ from debc_ros.nodes.conversions import (command_cdr, DEPTH, fill_stamped, LATCHE
                                         sample_time, seconds_to_ns, stamped_array_msg,
                                         stamped_from_msg, state_from_cdr, Window)
 from debc_ros.nodes.diagnostics import DiagnosticsPublisher
+from debc_ros.nodes.display import ArmMarkers
 from debc_ros.nodes.plant_loop import RESET_GRACE
 from debc_ros.nodes.runtime import run, SetupNode, wall_clock
 from debc_ros.nodes.schema import (describe, LOOP_PARAMETERS, NodeParameters, parameter_file,
@@ -70,6 +73,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from visualization_msgs.msg import MarkerArray
 
 try:
     from debc_ros.core.sampled import check_loop
@@ -94,6 +98,11 @@ CONTROLLER_PARAMETERS = (
     ParamSpec('joints', list(JOINT_NAMES), 'names of the phi and the ell joint in the '
               "JointState messages, in that order (the message's order does not matter, other "
               'joints are ignored); commands are [u_phi, u_ell]', read_only=True, of=str),
+    ParamSpec('display_rate', 30.0, 'Hz of plant time at which ~/markers (the arm and its '
+              'reference) and ~/tracking (e, u) are published, for RViz2 and Foxglove; 0: '
+              'neither', 0.0, 1000.0, read_only=True),
+    ParamSpec('frame_id', BASE_FRAME, 'frame of the markers (no transforms are broadcast: '
+              'the markers carry the pose)', read_only=True),
 )
 
 # A period longer than this many nominal periods counts as an overrun.
@@ -156,8 +165,9 @@ def _help() -> str:
                          + describe(cls.PARAMETERS, f'{name}.', gain_defaults(name, preset),
                                     cls.runtime_read_only)))
     return usage('controller', 'Tracking controller: subscribes /joint_states and /reference, '
-                 'publishes /controller/commands and /controller/telemetry (diagnostics and '
-                 'loop statistics).', sections)
+                 'publishes /controller/commands, /controller/telemetry (diagnostics and '
+                 'loop statistics), /controller/status, and for viewers /controller/markers '
+                 'and /controller/tracking.', sections)
 
 
 HELP = _help()
@@ -233,6 +243,15 @@ class ControllerNode(SetupNode):
         self._published_origin = None
         self._telemetry_pub = self.create_publisher(Float64MultiArray, relative(TELEMETRY),
                                                     DEPTH)
+        # Display: on the sample grid, every display_every-th instant of plant time.
+        self._display_every_ns = (self.period_ns * max(1, round(p['rate'] / p['display_rate']))
+                                  if p['display_rate'] > 0.0 else 0)
+        if self._display_every_ns:
+            self._markers = ArmMarkers(p['frame_id'])
+            self._markers_pub = self.create_publisher(MarkerArray, relative(MARKERS), DEPTH)
+            self._tracking_msg = stamped_array_msg(TRACKING_LABELS)
+            self._tracking_pub = self.create_publisher(Float64MultiArray, relative(TRACKING),
+                                                       DEPTH)
         self._telemetry = None
         # Every state is answered, in order, as the offline law sees every sample (realtime:
         # a backlog of up to REALTIME_STATE_DEPTH states after a stall; older ones are lost).
@@ -506,9 +525,21 @@ class ControllerNode(SetupNode):
                                 float(c['skipped']), (ref_item[0] - t_ns) / 1e9,
                                 float(c['withheld']))):
             self._publish_telemetry()
+        if self._display_every_ns and t_ns % self._display_every_ns == 0:
+            self._publish_display(state.stamp, x, ref, u1, u2)
         if self._check_due:
             self._check_due = False
             self._sampled_check(x, ref)
+
+    def _publish_display(self, stamp: int, x, ref: ReferenceSample, u1: float,
+                         u2: float) -> None:
+        """After the command: what a viewer draws and plots, stamped like the state."""
+        (phi_d, ell_d) = ref.q
+        if self._markers_pub.get_subscription_count():
+            self._markers_pub.publish(self._markers.update(stamp, x[0], x[2], phi_d, ell_d))
+        if self._tracking_pub.get_subscription_count():
+            self._tracking_pub.publish(fill_stamped(self._tracking_msg, stamp / 1e9,
+                                                    (x[0] - phi_d, x[2] - ell_d, u1, u2)))
 
     def _too_late(self, stamp: int) -> bool:
         """

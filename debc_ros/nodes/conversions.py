@@ -55,8 +55,8 @@ _NS = 1_000_000_000
 # sends look-ahead windows in bursts; 1000 samples is one second at 1 kHz.
 DEPTH = 1000
 
-# The controller's status: the last one kept for subscribers that join later (the origin of
-# plant time), reliable and transient local like a latched ROS 1 topic.
+# contract.LATCHED_TOPICS (the controller's status, the robot description): the last message
+# kept for subscribers that join later, like a latched ROS 1 topic.
 LATCHED = QoSProfile(depth=1, reliability=QoSReliabilityPolicy.RELIABLE,
                      durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 

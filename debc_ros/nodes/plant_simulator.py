@@ -53,7 +53,8 @@ import time
 
 from debc_ros.contract import (CLOCK, COMMANDS, DISTURBANCE, DISTURBANCE_LABELS, JOINT_NAMES,
                                JOINT_STATES, PLANT_STATUS, PLANT_STATUS_LABELS, PlantState,
-                               RECORDER_STATUS, relative, TIME)
+                               RECORDER_STATUS, relative, ROBOT_DESCRIPTION, TIME)
+from debc_ros.core.description import arm_urdf
 from debc_ros.core.disturbance import (AxisDisturbance, CASES, Disturbance, disturbance_case,
                                        disturbance_from_lists)
 from debc_ros.core.model import (ArmParameters, DEFAULT_EFFORT_LIMITS, DEFAULT_ELL_LIMITS,
@@ -61,7 +62,8 @@ from debc_ros.core.model import (ArmParameters, DEFAULT_EFFORT_LIMITS, DEFAULT_E
 from debc_ros.core.params import ParameterError, ParamSpec
 from debc_ros.nodes.conversions import (command_from_cdr, CommandLengthError,
                                         CommandValueError, DEPTH, fill_stamped, joint_state_cdr,
-                                        ns_to_time, stamped_array_msg, stamped_from_msg, Window)
+                                        LATCHED, ns_to_time, stamped_array_msg, stamped_from_msg,
+                                        Window)
 from debc_ros.nodes.diagnostics import DiagnosticsPublisher
 from debc_ros.nodes.plant_loop import PlantLoop, SAFE_INPUT, TIMEOUT_ACTIONS, Update
 from debc_ros.nodes.runtime import aligned_start_ns, run, SetupNode, wall_clock
@@ -70,7 +72,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
@@ -181,7 +183,8 @@ def declared_parameters() -> dict[str, ParamSpec]:
 HELP = usage(
     'plant_simulator',
     'Simulated telescopic arm: publishes /joint_states, /plant_simulator/disturbance, '
-    '/plant_simulator/status (and /clock in lockstep); subscribes /controller/commands. '
+    '/plant_simulator/status, /robot_description (its URDF, latched; and /clock in '
+    'lockstep); subscribes /controller/commands. '
     'Safe input on command timeout: u = [0, 0] A.',
     [('parameters', describe(LOOP_PARAMETERS + PLANT_PARAMETERS)),
      ('true arm (read-only)', describe(ARM_PARAMETERS, 'arm.')),
@@ -240,6 +243,10 @@ class PlantSimulator(SetupNode):
                           if p['publish_disturbance'] else None)
         self._status_msg = stamped_array_msg(PLANT_STATUS_LABELS)
         self._status_pub = self.create_publisher(Float64MultiArray, relative(PLANT_STATUS), 10)
+        # The arm this plant simulates, for RViz2, Foxglove and robot_state_publisher setups.
+        self._description_pub = self.create_publisher(String, relative(ROBOT_DESCRIPTION),
+                                                      LATCHED)
+        self._description_pub.publish(String(data=arm_urdf(self.loop.params, self.loop.limits)))
         self._clock_pub = (self.create_publisher(Clock, relative(CLOCK), 10) if self.lockstep
                            else None)
         self._clock_msg = Clock()

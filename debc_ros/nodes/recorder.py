@@ -23,7 +23,8 @@ metadata.yaml. A chunk is flushed every ``flush_period`` s, so even SIGKILL lose
 Subscriptions are reliable, volatile, keep-last ``qos_depth`` (1000 by default: one second of
 a 1 kHz topic buffered while the recorder is busy, e.g. compressing a chunk). A publisher that
 offers only best effort is detected through the incompatible-QoS event and the subscription is
-recreated as best effort.
+recreated as best effort. The contract's latched topics are subscribed transient local: their
+one message may have been sent before the recorder joined.
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ from typing import Any
 
 from debc_ros.bag.errors import BagError
 from debc_ros.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, Writer
-from debc_ros.contract import CLOCK, RECORDER_STATUS, relative, RUN_TOPICS
+from debc_ros.contract import CLOCK, LATCHED_TOPICS, RECORDER_STATUS, relative, RUN_TOPICS
 from debc_ros.contract import TYPES as CONTRACT_TYPES
 from debc_ros.core.params import ParamSpec
 from debc_ros.nodes.runtime import run, SetupNode, SPIN_TIMEOUT, split_ros_args
@@ -112,6 +113,7 @@ class _Topic:
     publishers: dict[str, Qos] = field(default_factory=dict)
     logged: set[str] = field(default_factory=set)
     downgrade: bool = False
+    latched: bool = False
 
 
 RECORDER_PARAMETERS = (
@@ -152,8 +154,8 @@ class Recorder(SetupNode):
         # Contract topics resolve in the recorder's namespace, as the nodes' do (-r __ns:=/a
         # records the loop of /a); other names are taken as given, relative ones resolved too.
         wanted = [(self.resolve_topic_name(relative(name) if name in CONTRACT_TYPES else name),
-                   CONTRACT_TYPES.get(name)) for name in p['topics']]
-        self._topics_wanted = [name for name, _ in wanted]
+                   CONTRACT_TYPES.get(name), name in LATCHED_TOPICS) for name in p['topics']]
+        self._topics_wanted = [name for name, _, _ in wanted]
         self._depth = p['qos_depth']
         self._wait_for = p['wait_for']
         self._wait_deadline = time.monotonic() + p['wait_timeout']
@@ -165,9 +167,9 @@ class Recorder(SetupNode):
         self.received = 0
         self._ready_logged = self._wait_for <= 0
         self._topics: dict[str, _Topic] = {}
-        for name, msgtype in wanted:
+        for name, msgtype, latched in wanted:
             if msgtype is not None:
-                self._subscribe(_Topic(name, msgtype))
+                self._subscribe(_Topic(name, msgtype, latched=latched))
         # Housekeeping runs on the steady clock: simulated time may stand still or not exist yet.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(p['flush_period'], self._on_flush, clock=steady)
@@ -212,7 +214,8 @@ class Recorder(SetupNode):
             self.destroy_subscription(topic.subscription)
         qos = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=self._depth,
                          reliability=topic.reliability,
-                         durability=QoSDurabilityPolicy.VOLATILE)
+                         durability=QoSDurabilityPolicy.TRANSIENT_LOCAL if topic.latched else
+                         QoSDurabilityPolicy.VOLATILE)
         events = SubscriptionEventCallbacks(
             matched=lambda info, t=topic: self._on_matched(t, info),
             incompatible_qos=lambda info, t=topic: self._on_incompatible(t, info))

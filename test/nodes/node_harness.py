@@ -228,10 +228,11 @@ class Probe:
         while not self._stop.is_set() and self.context.ok():
             self.executor.spin_until_future_complete(never, timeout_sec=0.05)
 
-    def subscribe(self, topic: str, msg_type: type, depth: int = 10000) -> Topic:
+    def subscribe(self, topic: str, msg_type: type, qos: Any = 10000) -> Topic:
+        """Keep every message of a topic; qos: a depth or a QoSProfile."""
         sink = Topic(msg_type)
         self.node.create_subscription(
-            msg_type, topic, sink, depth, raw=True,
+            msg_type, topic, sink, qos, raw=True,
             event_callbacks=SubscriptionEventCallbacks(matched=sink.on_matched))
         return sink
 
@@ -300,7 +301,7 @@ class LockstepRun:
 
     def __init__(self, nodes, probe, controller_type: str, case: str = 'disturbed',
                  plant_params: dict | None = None, namespace: str = '',
-                 **controller_params: Any) -> None:
+                 matched: tuple = (), **controller_params: Any) -> None:
         from rosgraph_msgs.msg import Clock  # noqa: F401 (type support loaded before the run)
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64MultiArray
@@ -329,6 +330,8 @@ class LockstepRun:
         self.phases.append(('x_0 received', time.monotonic()))
         probe.wait_matched(self.commands)
         probe.wait_matched(self.telemetry)
+        for sink in matched:    # more of the probe's subscriptions, matched before t = 0
+            probe.wait_matched(sink)
         probe.wait_for_subscriber(topic(contract.REFERENCE))
         self.phases.append(('controller matched', time.monotonic()))
         self.generator = nodes('trajectory_generator', mode='lockstep', rate=RATE,

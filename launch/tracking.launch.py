@@ -23,6 +23,13 @@ the recorder) use simulated time. ``bag`` names an output bag directory; when it
 ``recorder`` executable records the run topics (and /clock in lockstep). ``namespace:=/a`` puts
 every node and topic of the loop under /a (its simulated clock on /a/clock), so that several
 loops share one graph.
+
+    ros2 launch debc_ros tracking.launch.py laws:=debc,smc mode:=lockstep bag:=runs/side
+
+``laws`` starts one loop per listed law, side by side, each in the namespace named after it
+(under ``namespace``), and one recorder of all of them into one bag (wall-clock bag time: the
+loops' simulated clocks differ); ``analyze --compare BAG`` reports them against each other.
+Realtime loops side by side need a core each (docs/benchmarks.md).
 """
 
 import os
@@ -50,6 +57,26 @@ def _nodes(context):
     mode = LaunchConfiguration('mode').perform(context)
     bag = LaunchConfiguration('bag').perform(context)
     namespace = '/' + LaunchConfiguration('namespace').perform(context).strip('/')
+    laws = [law.strip() for law in LaunchConfiguration('laws').perform(context).split(',')
+            if law.strip()]
+    unknown = sorted(set(laws) - set(CONTROLLERS))
+    if unknown or len(set(laws)) != len(laws):
+        msg = f'laws:={",".join(laws)}: each of {", ".join(CONTROLLERS)} at most once'
+        raise ValueError(msg)
+    if not laws:
+        return _loop(namespace, controller_type, case, mode, bag, bag)
+    loops = [f'{namespace.rstrip("/")}/{law}' for law in laws]
+    actions = [action for law, ns in zip(laws, loops)
+               for action in _loop(ns, law, case, mode, bag, '')]
+    if bag:
+        actions.append(Node(package=PACKAGE, executable='recorder', name='recorder',
+                            namespace=namespace, output='screen',
+                            arguments=['-o', bag, '--namespace', *loops]))
+    return actions
+
+
+def _loop(namespace, controller_type, case, mode, bag, recorded_here):
+    """Plant, generator and controller in one namespace; the recorder too if recorded_here."""
     lockstep = mode == 'lockstep'
     # The plant publishes its clock in the loop's namespace; rclpy's time source reads /clock.
     clock = [('/clock', f'{namespace.rstrip("/")}/clock')] if namespace != '/' else []
@@ -74,7 +101,7 @@ def _nodes(context):
              parameters=[os.path.join(config, 'controller.yaml'),
                          {'mode': mode, 'controller_type': controller_type}, simulated]),
     ]
-    if bag:
+    if recorded_here:
         arguments = ['-o', bag] + (['--clock'] if lockstep else [])
         actions.append(Node(package=PACKAGE, executable='recorder', name='recorder',
                             namespace=namespace, output='screen', arguments=arguments,
@@ -96,5 +123,8 @@ def generate_launch_description():
                               description='output bag directory; empty: no recording'),
         DeclareLaunchArgument('namespace', default_value='',
                               description='namespace of every node and topic of the loop'),
+        DeclareLaunchArgument('laws', default_value='',
+                              description='comma-separated laws: one loop per law side by '
+                                          'side, in namespace <namespace>/<law>, one bag'),
         OpaqueFunction(function=_nodes),
     ])

@@ -34,14 +34,16 @@ from pathlib import Path
 import sys
 from typing import Any
 
+from debc_ros import contract
+from debc_ros.core.disturbance import CASES
 from debc_ros.core.metrics import compute_metrics
 import numpy as np
 
 from .animation import write_arm_gif
 from .errors import BagError
-from .reader import ArraySeries, read_run, RunData
+from .reader import ArraySeries, open_bag, read_run, RunData
 
-__all__ = ['AnalysisResult', 'analyze', 'main']
+__all__ = ['AnalysisResult', 'analyze', 'compare', 'main']
 
 JOINTS = ('phi', 'ell')
 UNITS = {'phi': 'rad', 'ell': 'm'}
@@ -330,6 +332,38 @@ def analyze(path: Path | str, out_dir: Path | str | None = None, *, transient: f
     return result
 
 
+def compare(path: Path | str, out_dir: Path | str | None = None, *, case: str = 'disturbed',
+            transient: float = 1.0) -> Path:
+    """
+    Analyse every loop of one bag (one per namespace) and write report.md comparing them.
+
+    ``case`` is the disturbance the loops ran (a bag does not say); the report judges the
+    paper's claims only where every law a claim names ran. Each loop's analysis goes to
+    ``out_dir/<namespace>`` (default ``<bag>_analysis``); returns the report's path.
+    """
+    from .report import law_of, RunSummary, write_report
+    bag = open_bag(path)
+    found = contract.namespaces(list(bag.topics))
+    if len(found) < 2:
+        msg = (f'{bag.path}: holds the run of {found[0] or "/" if found else "no loop"} only; '
+               'compare needs loops in namespaces (recorder --namespace a b)')
+        raise BagError(msg)
+    target = Path(out_dir) if out_dir is not None else _default_out_dir(bag.path)
+    results = [analyze(bag.path, target / ns.strip('/').replace('/', '_'), transient=transient,
+                       namespace=ns, animation=case == 'disturbed') for ns in found]
+    laws = [law_of(r.segments[0]['labels']) if r.segments else r.namespace for r in results]
+    runs = [RunSummary(controller=law, case=case, bag=r.bag, metrics=r.metrics,
+                       figures=list(r.figures), segments=r.segments,
+                       note=f'namespace {r.namespace}',
+                       # The same law twice: listed, not judged.
+                       variant=r.namespace if laws.count(law) > 1 else '',
+                       traces=(r.t, r.q - r.q_d, r.u))
+            for law, r in zip(laws, results)]
+    return write_report(target, runs, f'Loops side by side in {bag.path.name}',
+                        {'bag': str(bag.path), 'namespaces': ', '.join(found), 'case': case,
+                         'transient': f'{transient:g} s'})
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command line: ``analyze BAG [-o DIR]``; prints a summary, exit 2 on errors."""
     parser = argparse.ArgumentParser(prog='analyze', description=__doc__.strip().splitlines()[0])
@@ -344,8 +378,18 @@ def main(argv: list[str] | None = None) -> int:
                         help='also write arm.gif: the arm and its reference moving')
     parser.add_argument('--namespace', metavar='NS',
                         help='the run of namespace NS, for a bag that holds several')
+    parser.add_argument('--compare', action='store_true',
+                        help='analyse every namespace of the bag and write report.md comparing '
+                        'the loops')
+    parser.add_argument('--case', default='disturbed', choices=list(CASES),
+                        help='with --compare: the disturbance case the loops ran')
     options = parser.parse_args(argv)
     try:
+        if options.compare:
+            report = compare(options.bag, options.out_dir, case=options.case,
+                             transient=options.transient)
+            print(f'report: {report}')
+            return 0
         result = analyze(options.bag, options.out_dir, transient=options.transient,
                          figures=not options.no_figures, end=options.end,
                          namespace=options.namespace, animation=options.animation)

@@ -33,7 +33,7 @@ from typing import Any
 from debc_ros.core.reproduction import CLAIMS, judge
 import numpy as np
 
-__all__ = ['RunSummary', 'overlay_figures', 'write_report']
+__all__ = ['law_of', 'RunSummary', 'overlay_figures', 'write_report']
 
 TABLE_KEYS = ('rms_error_steady_phi', 'rms_error_steady_ell', 'max_error_steady_phi',
               'max_error_steady_ell', 'rms_input_steady_phi', 'rms_input_steady_ell',
@@ -132,7 +132,7 @@ def _fmt(key: str, value: float) -> str:
     return f'{value:.0f}'
 
 
-def _law_of(labels: list[str]) -> str:
+def law_of(labels: list[str]) -> str:
     """Name the registered law whose diagnostics carry these labels."""
     from debc_ros.core.controllers import REGISTRY
     for name, cls in REGISTRY.items():
@@ -202,7 +202,7 @@ def write_report(out_dir: Path, runs: list[RunSummary], title: str,
             lines.append('')
         for s in r.segments[1:]:
             jump = s.get('u_jump')
-            lines.append(f'- switch at t = {s["start"]:.3f} s to {_law_of(s["labels"])}'
+            lines.append(f'- switch at t = {s["start"]:.3f} s to {law_of(s["labels"])}'
                          + (f': jump in u = [{jump[0]:.3g}, {jump[1]:.3g}] A' if jump else ''))
         if len(r.segments) > 1:
             lines.append('')

@@ -39,9 +39,10 @@ from typing import Any
 
 from debc_ros.bag.errors import BagError
 from debc_ros.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, Writer
-from debc_ros.contract import CLOCK, LATCHED_TOPICS, RECORDER_STATUS, relative, RUN_TOPICS
+from debc_ros.contract import (CLOCK, in_namespace, LATCHED_TOPICS, normalize_namespace,
+                               RECORDER_STATUS, relative, RUN_TOPICS)
 from debc_ros.contract import TYPES as CONTRACT_TYPES
-from debc_ros.core.params import ParamSpec
+from debc_ros.core.params import ParameterError, ParamSpec
 from debc_ros.nodes.runtime import run, SetupNode, SPIN_TIMEOUT, split_ros_args
 from debc_ros.nodes.schema import BESIDE_LOOP, EXECUTOR, NodeParameters
 import rclpy
@@ -120,6 +121,9 @@ RECORDER_PARAMETERS = (
     ParamSpec('output', '', 'bag directory to create (must not exist); empty: '
               'runs/run_<date>_<time>', read_only=True),
     ParamSpec('topics', list(RUN_TOPICS), 'topics to record', read_only=True, of=str),
+    ParamSpec('namespaces', [], "record the contract's topics of each of these namespaces (loops "
+              "side by side, one bag); empty: the recorder's own namespace", read_only=True,
+              of=str),
     ParamSpec('compression', 'none', 'MCAP compression', read_only=True, choices=COMPRESSIONS),
     ParamSpec('chunk_size', DEFAULT_CHUNK_SIZE, 'MCAP chunk bound (bytes)', 1024, 1 << 30,
               read_only=True),
@@ -153,8 +157,14 @@ class Recorder(SetupNode):
         output = p['output'] or f'runs/run_{datetime.now().strftime("%Y%m%d_%H%M%S")}'
         # Contract topics resolve in the recorder's namespace, as the nodes' do (-r __ns:=/a
         # records the loop of /a); other names are taken as given, relative ones resolved too.
-        wanted = [(self.resolve_topic_name(relative(name) if name in CONTRACT_TYPES else name),
-                   CONTRACT_TYPES.get(name), name in LATCHED_TOPICS) for name in p['topics']]
+        loops = [normalize_namespace(ns) for ns in p['namespaces']]
+        if len(set(loops)) != len(loops):
+            raise ParameterError(f'namespaces must differ, got {p["namespaces"]}')
+        wanted = [(in_namespace(name, ns) if loops and name in CONTRACT_TYPES else
+                   self.resolve_topic_name(relative(name) if name in CONTRACT_TYPES else name),
+                   CONTRACT_TYPES.get(name), name in LATCHED_TOPICS)
+                  for ns in (loops or [None]) for name in p['topics']]
+        wanted = list({name: (name, *rest) for name, *rest in wanted}.values())
         self._topics_wanted = [name for name, _, _ in wanted]
         self._depth = p['qos_depth']
         self._wait_for = p['wait_for']
@@ -176,7 +186,10 @@ class Recorder(SetupNode):
         self.create_timer(p['discovery_period'], self._on_discover, clock=steady)
         # ~/status: messages written so far, in total and per topic, and the publishers
         # matched, so that whoever starts or stops a run can wait for the recorder.
-        self._status_pub = self.create_publisher(Float64MultiArray, relative(RECORDER_STATUS), 10)
+        # In every namespace recorded: a lockstep plant there paces itself by it.
+        self._status_pubs = [self.create_publisher(Float64MultiArray, name, 10) for name in
+                             ([in_namespace(RECORDER_STATUS, ns) for ns in loops]
+                              or [relative(RECORDER_STATUS)])]
         self.create_timer(STATUS_PERIOD, self._publish_status, clock=steady)
         self.get_logger().info(
             f'recording to {self.output}: {", ".join(self._topics_wanted)}'
@@ -206,7 +219,8 @@ class Recorder(SetupNode):
                                               stride=len(values))]
         msg.layout.data_offset = 1
         msg.data = [self._now().nanoseconds / 1e9, *values]
-        self._status_pub.publish(msg)
+        for publisher in self._status_pubs:
+            publisher.publish(msg)
 
     def _subscribe(self, topic: _Topic) -> None:
         """Create (or recreate) the raw subscription of one topic."""
@@ -349,8 +363,10 @@ def _cli(argv: list[str]) -> list[Parameter]:
     parser = argparse.ArgumentParser(prog='recorder', description=__doc__.strip().splitlines()[0])
     parser.add_argument('-o', '--output', help='bag directory to create')
     parser.add_argument('--topics', nargs='+', help=f'topics (default: {" ".join(RUN_TOPICS)})')
-    parser.add_argument('--namespace', metavar='NS', help='record the loop of namespace NS: '
-                        'the same as --ros-args -r __ns:=NS (default: the root)')
+    parser.add_argument('--namespace', metavar='NS', nargs='+',
+                        help='record the loop of namespace NS: the same as --ros-args -r '
+                        '__ns:=NS (default: the root); several: the loops of all of them, in '
+                        'one bag (the namespaces parameter)')
     parser.add_argument('--clock', action='store_true', help='also record /clock')
     parser.add_argument('--compression', help=f'one of {", ".join(COMPRESSIONS)}')
     parser.add_argument('--chunk-size', type=int, help='MCAP chunk bound, bytes')
@@ -369,19 +385,24 @@ def _cli(argv: list[str]) -> list[Parameter]:
               'chunk_size': options.chunk_size, 'flush_period': options.flush_period,
               'qos_depth': options.qos_depth, 'wait_for': options.wait_for,
               'wait_timeout': options.wait_timeout, 'duration': options.duration,
-              'executor': options.executor}
+              'executor': options.executor,
+              'namespaces': options.namespace if options.namespace and
+              len(options.namespace) > 1 else None}
     return [Parameter(name, value=value) for name, value in values.items() if value is not None]
 
 
 def _namespace_as_remap(argv: list[str]) -> list[str]:
     """Turn ``--namespace NS`` into an ``__ns`` remapping (rcl reads several --ros-args)."""
     parser = argparse.ArgumentParser(add_help=False)
-    parser.add_argument('--namespace')
+    parser.add_argument('--namespace', nargs='+')
     own, ros_args = split_ros_args(['', *argv])
     options, rest = parser.parse_known_args(own)
     if options.namespace is None:
         return argv
-    return [*rest, *ros_args[1:], '--ros-args', '-r', f'__ns:=/{options.namespace.strip("/")}']
+    if len(options.namespace) > 1:
+        return [*rest, '--namespace', *options.namespace, *ros_args[1:]]
+    namespace = options.namespace[0].strip('/')
+    return [*rest, *ros_args[1:], '--ros-args', '-r', f'__ns:=/{namespace}']
 
 
 def main(args: list[str] | None = None) -> int:

@@ -17,7 +17,7 @@
 from pathlib import Path
 
 from debc_ros import contract
-from debc_ros.bag.analyze import analyze, main
+from debc_ros.bag.analyze import analyze, compare, main
 from debc_ros.bag.errors import BagError
 from debc_ros.bag.reader import read_run
 from debc_ros.bag.synthetic import write_synthetic_run
@@ -100,3 +100,11 @@ def test_namespaces_are_those_holding_joint_states():
     assert contract.in_namespace(contract.COMMANDS, 'a/') == '/a/controller/commands'
     assert contract.in_namespace(contract.COMMANDS, '/') == contract.COMMANDS
     assert contract.relative(contract.PLANT_STATUS) == 'plant_simulator/status'
+
+
+def test_compare_needs_loops_in_namespaces(sources, tmp_path):
+    bag = namespaced_copy(tmp_path / 'one', {'/robot/arm': sources[0]})
+    with pytest.raises(BagError, match=r'holds the run of /robot/arm only; compare needs loops '
+                                       r'in namespaces'):
+        compare(bag)
+    assert main([str(bag), '--compare']) == 2

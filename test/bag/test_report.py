@@ -303,12 +303,12 @@ def test_a_preset_set_is_judged_again_with_the_defaults_of_the_other_laws(tmp_pa
 
 
 def test_a_switch_segment_is_named_by_its_diagnostic_labels():
-    from debc_ros.bag.report import _law_of
+    from debc_ros.bag.report import law_of
     from debc_ros.core.controllers import REGISTRY
     for name, cls in REGISTRY.items():
-        assert _law_of(list(cls.diagnostic_labels)) == name
-    assert _law_of(['a', 'b']) == 'a, b'
-    assert _law_of([]) == ''
+        assert law_of(list(cls.diagnostic_labels)) == name
+    assert law_of(['a', 'b']) == 'a, b'
+    assert law_of([]) == ''
 
 
 def test_preset_verdicts_overlays_and_switches_in_full(tmp_path):

@@ -194,7 +194,7 @@ def test_launch_file_arguments_and_nodes(monkeypatch):
     description = module.generate_launch_description()
     actions = description.args[0]
     arguments = {a.args[0]: a.kwargs for a in actions if 'default_value' in a.kwargs}
-    assert set(arguments) == {'controller_type', 'case', 'mode', 'bag', 'namespace'}
+    assert set(arguments) == {'controller_type', 'case', 'mode', 'bag', 'namespace', 'laws'}
     assert sorted(arguments['controller_type']['choices']) == sorted(REGISTRY)
     assert arguments['controller_type']['default_value'] in REGISTRY
     assert set(arguments['mode']['choices']) == set(plant_simulator.LOOP_PARAMETERS[0].choices)
@@ -205,7 +205,7 @@ def test_launch_file_arguments_and_nodes(monkeypatch):
     for mode, bag, namespace in itertools.product(('realtime', 'lockstep'), ('', 'runs/x'),
                                                   ('', 'a/')):
         context = {'controller_type': 'smc', 'case': 'nominal', 'mode': mode, 'bag': bag,
-                   'namespace': namespace}
+                   'namespace': namespace, 'laws': ''}
         started = function.kwargs['function'](context)
         executables = [n.kwargs['executable'] for n in started]
         assert set(executables) <= scripts
@@ -228,6 +228,34 @@ def test_launch_file_arguments_and_nodes(monkeypatch):
                 assert merged['mode'] == mode
             if node.kwargs['executable'] == 'controller':
                 assert merged['controller_type'] == 'smc'
+
+
+def test_launch_file_starts_one_loop_per_listed_law_and_one_recorder(monkeypatch):
+    module = _launch_module(monkeypatch)
+    actions = module.generate_launch_description().args[0]
+    (function,) = [a for a in actions if 'function' in a.kwargs]
+    context = {'controller_type': 'debc', 'case': 'disturbed', 'mode': 'lockstep',
+               'bag': 'runs/side', 'namespace': '', 'laws': 'debc, smc'}
+    started = function.kwargs['function'](context)
+    loops = {}
+    for node in started:
+        loops.setdefault(node.kwargs['namespace'], []).append(node.kwargs['executable'])
+    assert loops == {'/debc': ['plant_simulator', 'trajectory_generator', 'controller'],
+                     '/smc': ['plant_simulator', 'trajectory_generator', 'controller'],
+                     '/': ['recorder']}
+    for node in started:
+        merged = {k: v for p in node.kwargs.get('parameters', []) if isinstance(p, dict)
+                  for k, v in p.items()}
+        if node.kwargs['executable'] == 'controller':
+            assert merged['controller_type'] == node.kwargs['namespace'][1:]
+        if node.kwargs['executable'] == 'plant_simulator':
+            # Each plant paces itself by the shared recorder, which reports in its namespace.
+            assert merged['recorder_lag'] > 0 and merged['wait_for_subscribers'] == 2
+        if node.kwargs['executable'] == 'recorder':
+            assert node.kwargs['arguments'] == ['-o', 'runs/side', '--namespace', '/debc', '/smc']
+    for bad in ('debc,debc', 'debc,nope'):
+        with pytest.raises(ValueError, match='at most once'):
+            function.kwargs['function']({**context, 'laws': bad})
 
 
 _PLAIN_PROFILE = """<?xml version="1.0" encoding="UTF-8"?>

@@ -21,7 +21,11 @@ the last bit, nothing may appear on the root names, and the recorder of one name
 that loop alone.
 """
 
+import json
+from pathlib import Path
 import signal
+import subprocess
+import sys
 
 from debc_ros import contract
 from debc_ros.bag.analyze import analyze
@@ -49,12 +53,15 @@ def test_two_namespaced_loops_run_side_by_side_without_cross_talk(nodes, probe, 
     diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
     bag = tmp_path / 'a_bag'
     recorder = nodes('recorder', '-o', str(bag), '--namespace', 'a')
+    both = tmp_path / 'both'
+    recorder_both = nodes('recorder', '-o', str(both), '--namespace', 'a', '/b')
     runs = {ns: harness.LockstepRun(nodes, probe, law, namespace=ns) for ns, law in LAWS.items()}
     for run in runs.values():
         run.wait_for_time(DURATION)
     for run in runs.values():
         run.stop(signal.SIGINT)
     assert recorder.stop() == 0, 'recorder exit status'
+    assert recorder_both.stop() == 0, 'exit status of the recorder of /a and /b'
 
     for ns, run in runs.items():
         states = run.samples(DURATION)
@@ -84,3 +91,29 @@ def test_two_namespaced_loops_run_side_by_side_without_cross_talk(nodes, probe, 
     assert inside.sum() > 0 and k.max() >= round(DURATION * harness.RATE), 'recorded states'
     np.testing.assert_array_equal(states.position[inside], sim.x[k[inside]][:, [0, 2]])
     assert analyze(bag, figures=False).namespace == '/a'
+
+    # One recorder of both loops, one bag; `analyze --compare` reports them side by side, each
+    # run's metrics those of its namespace's own analysis.
+    for ns, law in LAWS.items():
+        states = read_run(both, namespace=ns).joint_states
+        k = np.round(states.stamp * harness.RATE).astype(int)
+        sim = simulate(law, 'disturbed', duration=DURATION, rate=harness.RATE, delay_steps=0)
+        inside = k <= round(DURATION * harness.RATE)
+        assert inside.sum() > 0, f'{ns}: recorded states'
+        np.testing.assert_array_equal(states.position[inside], sim.x[k[inside]][:, [0, 2]],
+                                      err_msg=f'{ns} in the shared bag')
+    out = subprocess.run([sys.executable, '-m', 'debc_ros.bag.analyze', str(both), '--compare',
+                          '-o', str(tmp_path / 'compared')], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0 and 'Traceback' not in out.stderr, out.stderr
+    report = Path(out.stdout.strip().split('report: ')[-1])
+    summary = json.loads((report.parent / 'metrics.json').read_text())
+    assert [(r['controller'], r['note']) for r in summary['runs']] == \
+        [('debc', 'namespace /a'), ('smc', 'namespace /b')]
+    for r, ns in zip(summary['runs'], LAWS):
+        alone = analyze(both, tmp_path / f'alone{ns[1:]}', namespace=ns, figures=False)
+        assert r['metrics'] == alone.metrics, ns
+    text = report.read_text()
+    assert '| debc | disturbed | ROS |' in text and '| smc | disturbed | ROS |' in text
+    # adaptive did not run: the claims that name it are not judged.
+    assert 'not judged' in text and '![tracking_error_disturbed]' in text

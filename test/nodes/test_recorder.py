@@ -160,3 +160,13 @@ def test_existing_output_is_an_error_not_a_traceback(tmp_path):
     out = rec.output()
     assert 'Traceback' not in out
     assert f'error: {bag} exists already, not overwriting' in out
+
+
+def test_the_same_namespace_twice_is_refused_before_a_bag_exists(tmp_path):
+    bag = tmp_path / 'twice'
+    rec = recorder(bag, '--namespace', 'a', '/a')
+    assert rec.wait(30) == 2
+    out = rec.output()
+    assert 'Traceback' not in out
+    assert "namespaces must differ, got ['a', '/a']" in out
+    assert not bag.exists()

@@ -20,7 +20,7 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	@touch $(STAMP)
 
 demo: $(STAMP)
-	@$(PY) -m debc_ros.experiment --compare $(ARGS)
+	@$(PY) -m debc_ros.apps.experiment --compare $(ARGS)
 
 test: $(STAMP)
 	@$(PY) -m pytest $(ARGS)

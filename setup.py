@@ -22,13 +22,13 @@ package_name = 'debc_ros'
 console_scripts = [
     'analyze = debc_ros.bag.analyze:main',
     'controller = debc_ros.nodes.controller:main',
-    'experiment = debc_ros.experiment:main',
+    'experiment = debc_ros.apps.experiment:main',
     'plant_simulator = debc_ros.nodes.plant_simulator:main',
     'recorder = debc_ros.nodes.recorder:main',
     'replay = debc_ros.nodes.replay:main',
-    'sweep = debc_ros.sweep:main',
+    'sweep = debc_ros.apps.sweep:main',
     'trajectory_generator = debc_ros.nodes.trajectory_generator:main',
-    'tune = debc_ros.tune:main',
+    'tune = debc_ros.apps.tune:main',
 ]
 
 setup(

@@ -30,10 +30,10 @@ import sys
 import tempfile
 import time
 
+from debc_ros.apps.sweep import parse_spec, run_sweep
 from debc_ros.core.batch import COEFFICIENTS, simulate_batch
 from debc_ros.core.controllers import REGISTRY
 from debc_ros.core.simulator import simulate
-from debc_ros.sweep import parse_spec, run_sweep
 import numpy as np
 
 LAWS = tuple(REGISTRY)

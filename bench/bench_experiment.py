@@ -59,7 +59,7 @@ def plant_pid(pid: int) -> int | None:
 
 def one_run(directory: Path, duration: float, controller: str) -> dict:
     out = directory / 'out'
-    command = [sys.executable, '-m', 'debc_ros.experiment', '--realtime', '--duration',
+    command = [sys.executable, '-m', 'debc_ros.apps.experiment', '--realtime', '--duration',
                str(duration), '--controller', controller, '--output', str(out)]
     steal0 = steal_seconds()
     with open(directory / 'experiment.log', 'w') as log:

@@ -27,7 +27,7 @@ pytestmark = pytest.mark.ros
 
 def _experiment(tmp_path: Path, *args: str, timeout: float) -> subprocess.CompletedProcess:
     """Run the experiment command as a user would, its output under tmp_path."""
-    return subprocess.run([sys.executable, '-m', 'debc_ros.experiment', *args,
+    return subprocess.run([sys.executable, '-m', 'debc_ros.apps.experiment', *args,
                            '--output', str(tmp_path)], capture_output=True, text=True,
                           timeout=timeout)
 
@@ -160,7 +160,12 @@ def test_outage_scenario_brakes_recovers_and_reports_reacquisition(tmp_path: Pat
     tripped = time_[timeout].min()
     assert killed < tripped <= killed + 0.2, logs
     assert np.all(timeout[(time_ >= tripped) & (time_ < resumed)]), logs
-    assert np.all(running[(time_ >= resumed) & (time_ < resumed + 0.02)]), logs
+    # The status sent at the resume instant may first report the trip that this very step
+    # ended (a timeout is reported even when it begins and ends within one call), then running;
+    # the last status of that instant and the next one after it both say running.
+    at_resume = np.flatnonzero(np.abs(time_ - resumed) <= 1e-3)
+    assert not len(at_resume) or running[at_resume[-1]], logs
+    assert running[np.flatnonzero(time_ > resumed + 1e-3)[0]], logs
     # A restarted controller's first second may hold one more short trip on a loaded two-core
     # machine (a CI run: 0.23 s, 0.36 s after its first command; a participant joining the loop
     # stalls it, docs/nodes.md "Fast DDS"); it clears, and tracking is re-acquired.

@@ -25,11 +25,11 @@ import subprocess
 import sys
 import time
 
+from debc_ros.apps.sweep import parse_spec, run_sweep, SpecError
 from debc_ros.core.batch import COEFFICIENTS, METRIC_NAMES
 from debc_ros.core.disturbance import disturbance_case, ScaledDisturbance
 from debc_ros.core.model import ArmParameters
 from debc_ros.core.simulator import simulate
-from debc_ros.sweep import parse_spec, run_sweep, SpecError
 import pandas as pd
 import pytest
 
@@ -72,7 +72,7 @@ def test_bad_spec_names_the_field(change, field):
 
 def test_bad_spec_is_one_line_and_exit_2(tmp_path):
     spec = _write(tmp_path / 'bad.yaml', {**SMALL, 'duration': -1.0})
-    out = subprocess.run([sys.executable, '-m', 'debc_ros.sweep', str(spec), '--output',
+    out = subprocess.run([sys.executable, '-m', 'debc_ros.apps.sweep', str(spec), '--output',
                           str(tmp_path / 'out')], capture_output=True, text=True, timeout=120,
                          env=_env(), cwd=ROOT)
     assert out.returncode == 2
@@ -181,7 +181,7 @@ def test_sigint_keeps_the_finished_part_marked_partial(tmp_path):
     out = tmp_path / 'out'
     # As from a terminal: a suite started in the background of a shell inherits SIGINT ignored,
     # and Python then leaves it ignored.
-    proc = subprocess.Popen([sys.executable, '-m', 'debc_ros.sweep', str(spec), '--output',
+    proc = subprocess.Popen([sys.executable, '-m', 'debc_ros.apps.sweep', str(spec), '--output',
                              str(out), '--workers', '2'], stderr=subprocess.PIPE, text=True,
                             env=_env(), cwd=ROOT,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
@@ -211,7 +211,7 @@ def test_verify_ros_replays_a_point_through_the_nodes(tmp_path):
     spec = _write(tmp_path / 'verify.yaml', {
         'controllers': ['smc'], 'duration': 1.5, 'samples': 3, 'seed': 4, 'delay_steps': 1,
         'plant': {'alpha_m': [0.3, 1.2], 'k_s': [0.3, 1.2]}, 'disturbance_scale': [0.5, 1.5]})
-    out = subprocess.run([sys.executable, '-m', 'debc_ros.sweep', str(spec), '--output',
+    out = subprocess.run([sys.executable, '-m', 'debc_ros.apps.sweep', str(spec), '--output',
                           str(tmp_path / 'out'), '--workers', '1', '--verify-ros', '1',
                           '--no-progress'], capture_output=True, text=True, timeout=240,
                          env=_env(), cwd=ROOT)

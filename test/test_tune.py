@@ -20,12 +20,12 @@ from pathlib import Path
 import subprocess
 import sys
 
+from debc_ros.apps.sweep import draw_samples, parse_spec
+from debc_ros.apps.tune import main
 from debc_ros.core import tuning
 from debc_ros.core.batch import COEFFICIENTS
 from debc_ros.core.controllers import REGISTRY
 from debc_ros.core.simulator import simulate
-from debc_ros.sweep import draw_samples, parse_spec
-from debc_ros.tune import main
 import numpy as np
 import pytest
 
@@ -50,7 +50,7 @@ def _true_plant(law, gains):
 def tiny(tmp_path_factory):
     """Tune every law with the smallest budget, on a one-worker embedded cluster."""
     out = tmp_path_factory.mktemp('tune')
-    run = subprocess.run([sys.executable, '-m', 'debc_ros.tune', '--output', str(out), *TINY],
+    run = subprocess.run([sys.executable, '-m', 'debc_ros.apps.tune', '--output', str(out), *TINY],
                          capture_output=True, text=True, timeout=300, env=_env(), cwd=ROOT)
     assert run.returncode == 0, run.stdout + run.stderr
     return json.loads((out / 'tuned.json').read_text())
@@ -109,7 +109,7 @@ def test_bad_option_is_one_line_and_exit_2(argv, message, tmp_path, capsys):
 
 
 def test_bad_option_exit_status_from_the_command(tmp_path):
-    run = subprocess.run([sys.executable, '-m', 'debc_ros.tune', '--output', str(tmp_path),
+    run = subprocess.run([sys.executable, '-m', 'debc_ros.apps.tune', '--output', str(tmp_path),
                           '--controllers', 'pid'], capture_output=True, text=True, timeout=60,
                          env=_env(), cwd=ROOT)
     assert run.returncode == 2 and run.stderr.startswith('error: --controllers')

@@ -49,7 +49,7 @@ CHANGES = (
      '                return\n'
      '            writer.write(topic.connection, stamp, data)\n',
      ['test/test_experiment.py::test_single_lockstep_run_gives_bag_report_and_offline_match']),
-    ('the experiment compares with the wrong delay', 'debc_ros/experiment.py',
+    ('the experiment compares with the wrong delay', 'debc_ros/apps/experiment.py',
      "delay_steps=0 if mode == 'lockstep' else 1", "delay_steps=1 if mode == 'lockstep' else 1",
      ['test/test_experiment.py::test_single_lockstep_run_gives_bag_report_and_offline_match']),
     ('replay ignores --rate', 'debc_ros/nodes/replay.py', "rate = self.options['rate']",

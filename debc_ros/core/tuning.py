@@ -32,7 +32,7 @@ A candidate that breaks a constraint costs INFEASIBLE (UNSTABLE if not robustly 
 is not simulated) plus how far it is off, so every feasible candidate beats every infeasible one
 and among infeasible ones the nearer wins: the feasibility rules of constrained evolution, as one
 number an optimiser minimises. Everything here is a function of its arguments, so a Dask worker
-computes the same costs as this process (debc_ros.tune).
+computes the same costs as this process (debc_ros.apps.tune).
 """
 
 from __future__ import annotations

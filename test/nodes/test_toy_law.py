@@ -28,12 +28,12 @@ from pathlib import Path
 import signal
 import sys
 
+from debc_ros.apps.sweep import parse_spec, run_sweep
+from debc_ros.apps.tune import TuneSettings
 from debc_ros.core.batch import COEFFICIENTS, simulate_batch
 from debc_ros.core.controllers import discover, fair_compared, REGISTRY, tunable
 from debc_ros.core.model import ArmParameters
 from debc_ros.core.simulator import simulate
-from debc_ros.sweep import parse_spec, run_sweep
-from debc_ros.tune import TuneSettings
 import node_harness as harness
 import numpy as np
 import pandas as pd

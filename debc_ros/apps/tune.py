@@ -35,11 +35,11 @@ import sys
 import time
 from typing import Any, Callable, Sequence
 
+from debc_ros.apps.cli import dask_client, fail, hold_sigint, Progress, shut_down
 from debc_ros.core import tuning
 from debc_ros.core.batch import COEFFICIENTS, simulate_batch
 from debc_ros.core.controllers import DEFAULT_BOUNDS, tunable as tunable_laws
 from debc_ros.core.simulator import simulate
-from debc_ros.sweep import _client, _hold_sigint, _shut_down, Progress
 import numpy as np
 
 __all__ = ['main', 'run_tune', 'TuneSettings']
@@ -255,7 +255,7 @@ def run_tune(settings: TuneSettings, output: Path | str, scheduler: str | None =
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
     wall0 = time.perf_counter()
-    client, cluster = _client(scheduler, workers)
+    client, cluster = dask_client(scheduler, workers)
     startup = time.perf_counter() - wall0
     engine = _Engine(client, 1)
     bar = Progress(settings.evaluations * len(settings.laws), label='tune',
@@ -280,14 +280,14 @@ def run_tune(settings: TuneSettings, output: Path | str, scheduler: str | None =
     except KeyboardInterrupt:
         partial = True
     except BaseException:
-        _shut_down(client, cluster, engine.pending)
+        shut_down(client, cluster, engine.pending)
         raise
     # A second Ctrl-C must not lose what finished: shut down and write with SIGINT ignored.
-    restore = _hold_sigint()
+    restore = hold_sigint()
     try:
         if bar:
             bar.close()
-        _shut_down(client, cluster, engine.pending if partial else [])
+        shut_down(client, cluster, engine.pending if partial else [])
         report = {'partial': partial, 'controllers': laws, 'settings': settings.as_dict(),
                   'ideal_variation': list(tuning.ideal_variation()),
                   'engine': scheduler or 'embedded LocalCluster',
@@ -342,14 +342,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                                 args.population, args.generations, args.train, args.test,
                                 args.effort_limits)
     except OptionError as error:
-        print(f'error: {error}', file=sys.stderr)
-        return 2
+        return fail(error)
     try:
         report = run_tune(settings, args.output, args.scheduler, args.workers,
                           progress=not args.no_progress)
     except (OSError, TimeoutError) as error:
-        print(f'error: {error}', file=sys.stderr)
-        return 2
+        return fail(error)
     except KeyboardInterrupt:
         print('interrupted before the cluster started; nothing written', file=sys.stderr)
         return 130

@@ -44,6 +44,7 @@ import time
 from typing import Sequence
 
 from debc_ros import contract
+from debc_ros.apps.cli import fail, Progress
 from debc_ros.bag.analyze import analyze
 from debc_ros.bag.errors import BagError
 from debc_ros.bag.report import RunSummary, write_report
@@ -125,34 +126,6 @@ def _start(name: str, module: str, args: Sequence[str], params: dict, log_dir: P
                              stdin=subprocess.DEVNULL, start_new_session=True, env=env)
     handle.close()
     return NodeProcess(name, popen, log)
-
-
-class Progress:
-    """One line per run on a terminal (rewritten in place), a few lines otherwise."""
-
-    def __init__(self, stream=sys.stderr) -> None:
-        self.stream = stream
-        self.tty = stream.isatty()
-        self._last_quarter = -1
-
-    def update(self, label: str, t: float, duration: float, wall: float) -> None:
-        speed = t / wall if wall > 0 else 0.0
-        text = f'{label}: t = {t:6.2f} / {duration:g} s ({speed:4.2f}x real time)'
-        if self.tty:
-            self.stream.write('\r' + text.ljust(78))
-            self.stream.flush()
-            return
-        quarter = int(4 * t / duration) if duration > 0 else 4
-        if quarter != self._last_quarter:
-            self._last_quarter = quarter
-            self.stream.write(text + '\n')
-
-    def line(self, text: str) -> None:
-        if self.tty:
-            self.stream.write('\r' + ' ' * 78 + '\r')
-        self.stream.write(text + '\n')
-        self.stream.flush()
-        self._last_quarter = -1
 
 
 class Monitor:
@@ -416,7 +389,7 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
                 msg = f'{label}: no progress past t = {monitor.plant_time:.3f} s in {limit:g} s'
                 raise ExperimentError(msg)
             if monitor.plant_time >= 0:
-                progress.update(label, monitor.plant_time, duration, time.monotonic() - started)
+                progress.run(label, monitor.plant_time, duration, time.monotonic() - started)
             if outage and killed_at is None and monitor.plant_time >= outage[0]:
                 ctl = next(p for p in procs if p.name == 'controller')
                 os.killpg(ctl.popen.pid, signal.SIGKILL)
@@ -735,8 +708,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f'report: {report}')
         return 0 if run.metrics is not None else 1
     except (ExperimentError, OSError) as error:
-        print(f'error: {error}', file=sys.stderr)
-        return 2
+        return fail(error)
     except KeyboardInterrupt:
         print('error: interrupted', file=sys.stderr)
         return 130

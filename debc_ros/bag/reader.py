@@ -266,6 +266,12 @@ def _load_metadata(path: Path) -> dict[str, Any]:
     return info
 
 
+def _file_order(path: Path) -> tuple[str, int, str]:
+    stem = path.name.split('.mcap')[0]
+    base, _, index = stem.rpartition('_')
+    return (base, int(index), path.name) if base and index.isdigit() else (stem, -1, path.name)
+
+
 def _locate(path: Path) -> tuple[Path, list[Path], dict[str, Any] | None]:
     """Return the bag's root, its storage files in order, and metadata.yaml if present."""
     if not path.exists():
@@ -289,7 +295,8 @@ def _locate(path: Path) -> tuple[Path, list[Path], dict[str, Any] | None]:
         if missing:
             raise _bag_error(path, f'storage file missing: {", ".join(missing)}')
         return path, files, info
-    files = sorted([*path.glob('*.mcap'), *path.glob('*.mcap.zstd')])
+    # A split bag's files in their order: <bag>_2.mcap before <bag>_10.mcap.
+    files = sorted([*path.glob('*.mcap'), *path.glob('*.mcap.zstd')], key=_file_order)
     if not files:
         raise _bag_error(path, 'not a bag (no metadata.yaml and no .mcap file)')
     return path, files, None

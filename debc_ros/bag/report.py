@@ -33,7 +33,7 @@ from typing import Any
 from debc_ros.core.reproduction import CLAIMS, judge
 import numpy as np
 
-__all__ = ['law_of', 'RunSummary', 'overlay_figures', 'write_report']
+__all__ = ['law_of', 'RunSummary', 'overlay_figures', 'windowed_rms', 'write_report']
 
 TABLE_KEYS = ('rms_error_steady_phi', 'rms_error_steady_ell', 'max_error_steady_phi',
               'max_error_steady_ell', 'rms_input_steady_phi', 'rms_input_steady_ell',
@@ -84,7 +84,25 @@ _SCENARIO = {
 
 
 OVERLAYS = (('tracking_error', 'tracking error', ('e_phi (rad)', 'e_ell (m)'), 1),
+            ('tracking_error_rms', 'RMS tracking error over 0.1 s, log scale',
+             ('e_phi (rad)', 'e_ell (m)'), 1),
             ('input', 'input', ('u1 (A)', 'u2 (A)'), 2))
+# Laws that track within 3e-4 rad and laws off by 0.4 rad share the first overlay; on a log
+# scale of their RMS over short windows each can be read.
+RMS_WINDOW = 0.1   # s
+
+
+def windowed_rms(t: np.ndarray, values: np.ndarray, window: float = RMS_WINDOW) -> np.ndarray:
+    """
+    Return the RMS of each column over the trailing window (s) ending at every sample.
+
+    The first samples, before a whole window has passed, take the RMS of what there is.
+    """
+    values = np.asarray(values, dtype=float)
+    sums = np.concatenate((np.zeros((1, values.shape[1])), np.cumsum(values ** 2, axis=0)))
+    end = np.arange(1, len(t) + 1)
+    start = np.searchsorted(t, t - window + 1e-12, side='left')
+    return np.sqrt(np.maximum(sums[end] - sums[start], 0.0) / (end - start)[:, None])
 
 
 def overlay_figures(out_dir: Path, runs: list[RunSummary]) -> list[tuple[str, list[str], Path]]:
@@ -106,6 +124,8 @@ def overlay_figures(out_dir: Path, runs: list[RunSummary]) -> list[tuple[str, li
             axes = fig.subplots(2, 1, sharex=True)
             for j, r in enumerate(shown):
                 t, values = r.traces[0], r.traces[column]
+                if stem == 'tracking_error_rms':
+                    values = windowed_rms(t, values)
                 style = '--' if r.variant or r.preset else '-'
                 for i in range(2):
                     axes[i].plot(t, values[:, i], style, color=f'C{j % 10}', linewidth=0.8,
@@ -113,6 +133,8 @@ def overlay_figures(out_dir: Path, runs: list[RunSummary]) -> list[tuple[str, li
             for ax, label in zip(axes, labels):
                 ax.set_ylabel(label)
                 ax.grid(True, alpha=0.3)
+                if stem == 'tracking_error_rms':
+                    ax.set_yscale('log')
             axes[0].set_title(f'{what}, {case} case')
             axes[0].legend(loc='upper right', fontsize='small', ncol=2)
             axes[-1].set_xlabel('t (s)')
@@ -188,7 +210,7 @@ def write_report(out_dir: Path, runs: list[RunSummary], title: str,
         lines += ['## Every controller overlaid', '']
         for case, omitted, path in overlays:
             lines.append(f'![{path.stem}]({_relative(path, out_dir)})')
-            if omitted and path.stem.startswith(OVERLAYS[0][0]):
+            if omitted and path.stem == f'{OVERLAYS[0][0]}_{case}':
                 lines.append('')
                 lines.append(f'Not drawn in the {case} case (the run failed): '
                              + ', '.join(omitted) + '.')

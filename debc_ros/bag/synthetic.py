@@ -96,6 +96,8 @@ def write_synthetic_run(
     compression: str = 'none',
     start: float = 100.0,
     window: int = 0,
+    max_file_size: int = 0,
+    max_file_duration: float = 0.0,
 ) -> dict[str, int]:
     """
     Write a run of ``duration`` s at ``rate`` Hz starting at bag time ``start`` s.
@@ -103,17 +105,20 @@ def write_synthetic_run(
     With ``switch_at`` the diagnostics labels change at that time, as when the controller is
     switched. ``window`` > 0 writes /reference, /controller/telemetry and the disturbance in the
     windowed layout (rows keyed by plant time, origin ``start`` on /plant_simulator/status, as
-    a realtime run does); 0 writes the older per-sample layout. Returns the number of messages
-    written per topic.
+    a realtime run does); 0 writes the older per-sample layout. ``max_file_size`` (bytes) and
+    ``max_file_duration`` (s) split the bag as the recorder does. Returns the number of
+    messages written per topic.
     """
+    options = {'compression': compression, 'max_file_size': max_file_size,
+               'max_file_duration': max_file_duration}
     if window > 0:
-        return _write_windowed(path, duration, rate, topics, switch_at, compression, start,
+        return _write_windowed(path, duration, rate, topics, switch_at, options, start,
                                window)
     ser = _Serializer()
     step = 1.0 / rate
     count = int(round(duration * rate))
     counts = dict.fromkeys(topics, 0)
-    with Writer(path, compression=compression) as writer:
+    with Writer(path, **options) as writer:
         conns = {topic: writer.add_topic(topic, CONTRACT_TYPES[topic],
                                          offered_qos_profiles=[DEFAULT_QOS])
                  for topic in topics}
@@ -171,7 +176,7 @@ def _signals(t: float) -> tuple[np.ndarray, ...]:
 
 
 def _write_windowed(path: Path | str, duration: float, rate: float, topics: tuple[str, ...],
-                    switch_at: float | None, compression: str, start: float,
+                    switch_at: float | None, options: dict, start: float,
                     window: int) -> dict[str, int]:
     ser = _Serializer()
     step = 1.0 / rate
@@ -179,7 +184,7 @@ def _write_windowed(path: Path | str, duration: float, rate: float, topics: tupl
     counts = dict.fromkeys(topics, 0)
     rows: dict[str, list[np.ndarray]] = {topic: [] for topic in topics}
     columns: dict[str, tuple[str, ...]] = {}
-    with Writer(path, compression=compression) as writer:
+    with Writer(path, **options) as writer:
         conns = {topic: writer.add_topic(topic, CONTRACT_TYPES[topic],
                                          offered_qos_profiles=[DEFAULT_QOS])
                  for topic in topics}

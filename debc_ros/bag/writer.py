@@ -19,6 +19,13 @@ rosbags provides the bag layer (metadata.yaml, connections, message definitions,
 hashes); the storage underneath is the official ``mcap`` writer, so that chunks are bounded,
 carry CRCs and reach the operating system as soon as they are complete: a recorder killed with
 SIGKILL leaves every chunk up to the last flush readable.
+
+A bag may be split as rosbag2 splits it (``--max-bag-size``, ``--max-bag-duration``): files
+``<bag>_0.mcap``, ``<bag>_1.mcap``, ..., each a complete MCAP with every topic's schema and
+channel, listed in order in metadata.yaml (``relative_file_paths``, one ``files`` entry each).
+A file is ended at the first chunk boundary past the size limit (so by at most one chunk over
+it), or before the first message at or past its duration limit (receive time). Every finished
+file stays intact whatever happens to the recorder later.
 """
 
 from __future__ import annotations
@@ -135,9 +142,14 @@ def qos_from_dict(data: dict[str, Any]) -> Qos:
 class _McapStorage:
     """rosbags storage plugin on the ``mcap`` writer: bounded, flushed, CRC-checked chunks."""
 
-    def __init__(self, path: Path, compression: CompressionMode, chunk_size: int) -> None:
-        self.path = path / f'{path.name}.mcap'
+    def __init__(self, path: Path, compression: CompressionMode, chunk_size: int,
+                 file_name: str = '') -> None:
+        self.path = path / (file_name or f'{path.name}.mcap')
         self._file = self.path.open('xb')
+        # (connection, offered QoS as stored): what a split bag's next file registers again.
+        self.registered: list[tuple[Connection, str]] = []
+        self.messages = 0
+        self.first = self.last = 0   # receive stamps (ns) of the file's first and last message
         # The mcap writer's own size trigger is set out of reach: chunks are closed here so
         # that every closed chunk is also flushed to the operating system.
         self._mcap = McapWriter(
@@ -160,6 +172,7 @@ class _McapStorage:
             data=connection.msgdef.data.encode())
 
     def add_connection(self, connection: Connection, offered_qos_profiles: str) -> None:
+        self.registered.append((connection, offered_qos_profiles))
         ext = connection.ext
         assert isinstance(ext, ConnectionExtRosbag2)
         self._channels[connection.id] = self._mcap.register_channel(
@@ -177,6 +190,11 @@ class _McapStorage:
         self._mcap.add_message(
             channel_id=self._channels[connection.id], log_time=timestamp, data=bytes(data),
             publish_time=timestamp if publish_time is None else publish_time)
+        if self.messages:
+            self.first, self.last = min(self.first, timestamp), max(self.last, timestamp)
+        else:
+            self.first = self.last = timestamp
+        self.messages += 1
         self._pending += len(data) + _RECORD_OVERHEAD
         if self._pending >= self._chunk_size:
             self.flush()
@@ -184,6 +202,17 @@ class _McapStorage:
     def flush(self) -> None:
         self._mcap.flush()
         self._pending = 0
+
+    def size(self) -> int:
+        """Return the bytes in the file so far (closed chunks; the open one is in memory)."""
+        return self._file.tell()
+
+    def info(self) -> dict[str, Any]:
+        """Return this file's entry of metadata.yaml's ``files``."""
+        return {'path': self.path.name,
+                'starting_time': {'nanoseconds_since_epoch': self.first},
+                'duration': {'nanoseconds': self.last - self.first if self.messages else 0},
+                'message_count': self.messages}
 
     def close(self, version: int, metadata: str) -> None:
         del version
@@ -216,6 +245,8 @@ class Writer(_Rosbag2Writer):
         *,
         compression: str = 'none',
         chunk_size: int = DEFAULT_CHUNK_SIZE,
+        max_file_size: int = 0,
+        max_file_duration: float = 0.0,
     ) -> None:
         path = Path(path)
         if storage_plugin != StoragePlugin.MCAP:
@@ -230,6 +261,17 @@ class Writer(_Rosbag2Writer):
         if chunk_size <= 0:
             msg = f'chunk size must be positive, got {chunk_size}'
             raise BagError(msg)
+        if max_file_size < 0 or not max_file_duration >= 0.0:
+            msg = (f'max file size and duration must be >= 0 (0: no limit), got '
+                   f'{max_file_size} bytes and {max_file_duration} s')
+            raise BagError(msg)
+        self.max_file_size = int(max_file_size)
+        self.max_file_duration_ns = round(max_file_duration * 1e9)
+        self.split = bool(self.max_file_size or self.max_file_duration_ns)
+        if self.split and compression == 'file':
+            msg = 'file compression cannot be combined with splitting; use chunk compression'
+            raise BagError(msg)
+        self._closed_files: list[dict[str, Any]] = []
         try:
             super().__init__(path, version=9, storage_plugin=StoragePlugin.MCAP)
         except WriterError as exc:
@@ -251,7 +293,8 @@ class Writer(_Rosbag2Writer):
         except OSError as exc:
             msg = f'cannot create bag {self.path}: {exc.strerror}'
             raise BagError(msg) from None
-        self.storage = _McapStorage(self.path, self.compression_mode, self.chunk_size)
+        self.storage = _McapStorage(self.path, self.compression_mode, self.chunk_size,
+                                    self._file_name(0))
         _typestore()  # built now rather than while the first messages queue up
 
     def add_topic(
@@ -304,7 +347,12 @@ class Writer(_Rosbag2Writer):
         if cid > len(connections) or connections[cid - 1] is not connection:
             msg = f'topic {connection.topic} was not added to bag {self.path}'
             raise BagError(msg)
+        if self.max_file_duration_ns and storage.messages and \
+                timestamp - storage.first >= self.max_file_duration_ns:
+            storage = self._next_file()
         storage.write(connection, timestamp, data, publish_time)
+        if self.max_file_size and storage.size() >= self.max_file_size:
+            self._next_file()
         self.counts[cid] += 1
         if timestamp < self.min_timestamp:
             self.min_timestamp = timestamp
@@ -316,6 +364,25 @@ class Writer(_Rosbag2Writer):
         if self.storage is not None:
             self.storage.flush()
 
+    def _file_name(self, index: int) -> str:
+        """rosbag2's names for a split bag (``<bag>_<n>.mcap``); one file keeps ``<bag>.mcap``."""
+        return f'{self.path.name}_{index}.mcap' if self.split else f'{self.path.name}.mcap'
+
+    def _next_file(self) -> _McapStorage:
+        """Finish the current file (a complete MCAP) and go on in a new one, same topics."""
+        old = self.storage
+        old.flush()
+        self._closed_files.append(old.info())
+        old.close(self.version, _dump_yaml(self._bagfile_information(self._closed_files)))
+        new = _McapStorage(self.path, self.compression_mode, self.chunk_size,
+                           self._file_name(len(self._closed_files)))
+        for connection, offered in old.registered:
+            if connection.msgtype not in new._schemas:
+                new.add_msgtype(connection)
+            new.add_connection(connection, offered)
+        self.storage = new
+        return new
+
     def close(self) -> None:
         """Finish the MCAP summary and write metadata.yaml; a no-op when already closed."""
         storage = self.storage
@@ -324,7 +391,8 @@ class Writer(_Rosbag2Writer):
         mcap_path = storage.path
         file_compressed = self.compression_mode == CompressionMode.FILE
         final = mcap_path.with_name(mcap_path.name + '.zstd') if file_compressed else mcap_path
-        info = self._bagfile_information(final.name)
+        last = {**storage.info(), 'path': final.name}
+        info = self._bagfile_information([*self._closed_files, last])
         storage.close(self.version, _dump_yaml(info))
         self.storage = None
         if file_compressed:
@@ -337,7 +405,7 @@ class Writer(_Rosbag2Writer):
         tmp.write_text(_dump_yaml({'rosbag2_bagfile_information': info}), 'utf-8')
         tmp.replace(self.metapath)
 
-    def _bagfile_information(self, file_name: str) -> dict[str, Any]:
+    def _bagfile_information(self, files: list[dict[str, Any]]) -> dict[str, Any]:
         """Build metadata in rosbag2 Jazzy's key order, so diffs against its bags stay small."""
         count = sum(self.counts.values())
         start = self.min_timestamp if count else 0
@@ -369,13 +437,8 @@ class Writer(_Rosbag2Writer):
             'topics_with_message_count': topics,
             'compression_format': compression_format,
             'compression_mode': compression_mode,
-            'relative_file_paths': [file_name],
-            'files': [{
-                'path': file_name,
-                'starting_time': {'nanoseconds_since_epoch': start},
-                'duration': {'nanoseconds': duration},
-                'message_count': count,
-            }],
+            'relative_file_paths': [f['path'] for f in files],
+            'files': files,
             'custom_data': dict(self.custom_data) or None,
             'ros_distro': os.environ.get('ROS_DISTRO') or 'jazzy',
         }

@@ -127,6 +127,11 @@ RECORDER_PARAMETERS = (
     ParamSpec('compression', 'none', 'MCAP compression', read_only=True, choices=COMPRESSIONS),
     ParamSpec('chunk_size', DEFAULT_CHUNK_SIZE, 'MCAP chunk bound (bytes)', 1024, 1 << 30,
               read_only=True),
+    ParamSpec('max_bag_size', 0, 'split the bag into files of about this many bytes (ended at '
+              'the first chunk past it, rosbag2 naming <bag>_<n>.mcap); 0: one file', 0,
+              1 << 50, read_only=True),
+    ParamSpec('max_bag_duration', 0.0, 'split the bag into files of this many seconds of '
+              'receive time; 0: no limit', 0.0, 1.0e9, read_only=True),
     ParamSpec('flush_period', 1.0, 'close a chunk at least this often (s): what SIGKILL can '
               'lose at most', 0.01, 3600.0, read_only=True),
     ParamSpec('qos_depth', 1000, 'keep-last depth of each subscription', 1, 1000000,
@@ -169,7 +174,9 @@ class Recorder(SetupNode):
         self._depth = p['qos_depth']
         self._wait_for = p['wait_for']
         self._wait_deadline = time.monotonic() + p['wait_timeout']
-        self._writer = Writer(output, compression=p['compression'], chunk_size=p['chunk_size'])
+        self._writer = Writer(output, compression=p['compression'], chunk_size=p['chunk_size'],
+                              max_file_size=p['max_bag_size'],
+                              max_file_duration=p['max_bag_duration'])
         self._writer.open()
         self.output = self._writer.path
         self._now = self.get_clock().now
@@ -370,6 +377,10 @@ def _cli(argv: list[str]) -> list[Parameter]:
     parser.add_argument('--clock', action='store_true', help='also record /clock')
     parser.add_argument('--compression', help=f'one of {", ".join(COMPRESSIONS)}')
     parser.add_argument('--chunk-size', type=int, help='MCAP chunk bound, bytes')
+    parser.add_argument('--max-bag-size', type=int, metavar='BYTES',
+                        help='split into files of about this size (rosbag2 naming)')
+    parser.add_argument('--max-bag-duration', type=float, metavar='S',
+                        help='split into files of this many seconds')
     parser.add_argument('--flush-period', type=float, help='flush a chunk at least every S s')
     parser.add_argument('--qos-depth', type=int, help='subscription keep-last depth')
     parser.add_argument('--wait-for', type=int, help='number of publishers to expect')
@@ -383,6 +394,8 @@ def _cli(argv: list[str]) -> list[Parameter]:
         topics = [*(topics or RUN_TOPICS), CLOCK]
     values = {'output': options.output, 'topics': topics, 'compression': options.compression,
               'chunk_size': options.chunk_size, 'flush_period': options.flush_period,
+              'max_bag_size': options.max_bag_size,
+              'max_bag_duration': options.max_bag_duration,
               'qos_depth': options.qos_depth, 'wait_for': options.wait_for,
               'wait_timeout': options.wait_timeout, 'duration': options.duration,
               'executor': options.executor,

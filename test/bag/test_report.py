@@ -253,8 +253,8 @@ def test_overlay_figures_draw_every_run_that_did_not_fail(tmp_path):
                            note='the plant stopped', traces=_traces(9)))
     write_report(tmp_path, runs, 'Comparison', {})
     text = (tmp_path / 'report.md').read_text()
-    for stem in ('tracking_error_nominal', 'input_nominal', 'tracking_error_disturbed',
-                 'input_disturbed'):
+    for stem in ('tracking_error_nominal', 'tracking_error_rms_nominal', 'input_nominal',
+                 'tracking_error_disturbed', 'tracking_error_rms_disturbed', 'input_disturbed'):
         assert f'![{stem}]({stem}.png)' in text
         assert (tmp_path / f'{stem}.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     assert 'Not drawn in the disturbed case (the run failed): computed_torque.' in text
@@ -262,9 +262,12 @@ def test_overlay_figures_draw_every_run_that_did_not_fail(tmp_path):
     from debc_ros.bag.report import overlay_figures
     figures = overlay_figures(tmp_path, runs)
     assert [(case, omitted, path.name) for case, omitted, path in figures] == [
-        ('nominal', [], 'tracking_error_nominal.png'), ('nominal', [], 'input_nominal.png'),
+        ('nominal', [], 'tracking_error_nominal.png'),
+        ('nominal', [], 'tracking_error_rms_nominal.png'), ('nominal', [], 'input_nominal.png'),
         ('disturbed', ['computed_torque'], 'tracking_error_disturbed.png'),
+        ('disturbed', ['computed_torque'], 'tracking_error_rms_disturbed.png'),
         ('disturbed', ['computed_torque'], 'input_disturbed.png')]
+    assert text.count('Not drawn in the disturbed case') == 1
     # A single run per case has nothing to be overlaid with.
     assert overlay_figures(tmp_path, runs[:1]) == []
 
@@ -336,3 +339,19 @@ def test_preset_verdicts_overlays_and_switches_in_full(tmp_path):
     assert lines[section + 3:section + 7] == [
         '', '- switch at t = 2.000 s to smc: jump in u = [1.5, -2.25] A',
         '- switch at t = 2.500 s to a, b', '']
+
+
+def test_windowed_rms_is_the_rms_of_the_trailing_window():
+    from debc_ros.bag.report import windowed_rms
+    t = np.arange(0, 1000) * 1e-3
+    e = np.column_stack((np.full(1000, 3e-4), np.where(np.arange(1000) % 2, 0.4, -0.4)))
+    rms = windowed_rms(t, e, window=0.1)
+    # Constant magnitudes keep their value from the first sample on, far apart as they are.
+    np.testing.assert_allclose(rms, np.column_stack((np.full(1000, 3e-4), np.full(1000, 0.4))),
+                               rtol=1e-12)
+    # A step: the window holds 100 samples (0.1 s at 1 kHz); 50 of them after the step.
+    step = np.where(np.arange(1000) >= 500, 1.0, 0.0)[:, None]
+    rms = windowed_rms(t, step, window=0.1)[:, 0]
+    assert rms[499] == 0.0 and rms[500] == pytest.approx(np.sqrt(1 / 100), rel=1e-12)
+    assert rms[549] == pytest.approx(np.sqrt(50 / 100), rel=1e-12)
+    assert rms[599] == pytest.approx(1.0, rel=1e-12) and rms[2] == 0.0

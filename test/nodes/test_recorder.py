@@ -170,3 +170,34 @@ def test_the_same_namespace_twice_is_refused_before_a_bag_exists(tmp_path):
     assert 'Traceback' not in out
     assert "namespaces must differ, got ['a', '/a']" in out
     assert not bag.exists()
+
+
+def test_a_split_bag_killed_keeps_every_finished_file_and_the_open_one_readable(tmp_path):
+    bag = tmp_path / 'split'
+    rec = recorder(bag, '--topics', '/joint_states', '/reference', '--flush-period', '0.2',
+                   '--max-bag-size', '100000', '--chunk-size', '20000')
+    feed(['/joint_states', '/reference'], 2000)
+
+    def flushed() -> bool:
+        try:
+            return len(read_run(bag).joint_states) == 2000
+        except Exception:  # noqa: B902 - a file may not hold a chunk yet
+            return False
+
+    wait_until(flushed, 15.0, 'the recorder to flush every message')
+    rec.stop(signal.SIGKILL)
+    assert not (bag / 'metadata.yaml').exists()
+    files = sorted(bag.glob('split_*.mcap'), key=lambda p: int(p.stem.split('_')[1]))
+    assert [p.name for p in files] == [f'split_{k}.mcap' for k in range(len(files))]
+    assert len(files) >= 3, [p.name for p in files]
+    # Every file but the open one is finished: summary, footer, magic; the mcap library reads
+    # each alone.
+    for path in files[:-1]:
+        assert path.read_bytes()[-8:] == b'\x89MCAP0\r\n', path.name
+        with path.open('rb') as f:
+            assert make_reader(f, validate_crcs=True).get_summary().statistics.message_count
+    assert files[-1].read_bytes()[-8:] != b'\x89MCAP0\r\n'
+    run = read_run(bag)
+    assert not run.closed
+    assert run.topics['/joint_states'].message_count == 2000
+    assert run.topics['/reference'].message_count == 2000

@@ -21,7 +21,8 @@ destroyed and rclpy shut down before the exit) and prints what ros2cli prints::
 
     ros_tool.py param set NODE NAME VALUE     # VALUE parsed as YAML, as ros2 param set does
     ros_tool.py param get NODE NAME
-    ros_tool.py node list                     # the graph after discovery (--spin-time s)
+    ros_tool.py node list                     # the graph after discovery (--spin-time s,
+                                              # --wait-for N nodes)
     ros_tool.py service call SERVICE TYPE     # TYPE: std_srvs/srv/Trigger, ...
     ros_tool.py topic echo TOPIC SECONDS      # JointState, SECONDS from the first message
     ros_tool.py topic echo TOPIC SECONDS --kill   # the same, then SIGKILL instead of a close
@@ -81,7 +82,13 @@ def _param_get(node: Node, args) -> int:
 
 def _node_list(node: Node, args) -> int:
     end = time.monotonic() + args.spin_time
-    while time.monotonic() < end:
+    deadline = end + WAIT
+
+    def others() -> int:
+        return sum(name != node.get_name() for name, _ in node.get_node_names_and_namespaces())
+
+    # At least spin_time, as ros2cli; with --wait-for, until that many nodes are seen.
+    while time.monotonic() < end or (others() < args.wait_for and time.monotonic() < deadline):
         rclpy.spin_once(node, timeout_sec=0.05)
     for name, namespace in sorted(node.get_node_names_and_namespaces()):
         if name != node.get_name():
@@ -138,6 +145,8 @@ def main(argv: list[str] | None = None) -> int:
     p.set_defaults(run=_param_get)
     p = commands.add_parser('node').add_subparsers(dest='verb', required=True).add_parser('list')
     p.add_argument('--spin-time', type=float, default=0.5)
+    p.add_argument('--wait-for', type=int, default=0,
+                   help='spin on until this many other nodes are seen (at most WAIT s more)')
     p.set_defaults(run=_node_list)
     p = commands.add_parser('service').add_subparsers(dest='verb', required=True)
     p = p.add_parser('call')

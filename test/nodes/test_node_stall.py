@@ -158,7 +158,9 @@ def test_runtime_parameters_of_the_plant_act_when_set_from_another_process(nodes
 # participant at Fast DDS's defaults (shared memory and UDP) and leaves.
 JOINS = [('param', 'set', '/controller', 'controller_type', 'smc'),
          ('topic', 'echo', '/joint_states', '0.5'),
-         ('node', 'list'),
+         # The graph after discovery: the joiner learns the three nodes' names over the
+         # discovery of their endpoints, which may take longer than ros2cli's 0.5 s spin.
+         ('node', 'list', '--wait-for', '3'),
          ('param', 'get', '/controller', 'controller_type'),
          ('service', 'call', '/plant_simulator/list_parameters',
           'rcl_interfaces/srv/ListParameters'),

@@ -117,3 +117,47 @@ def test_two_namespaced_loops_run_side_by_side_without_cross_talk(nodes, probe, 
     assert '| debc | disturbed | ROS |' in text and '| smc | disturbed | ROS |' in text
     # adaptive did not run: the claims that name it are not judged.
     assert 'not judged' in text and '![tracking_error_disturbed]' in text
+
+
+def test_one_recorder_paces_lockstep_loops_in_two_namespaces(nodes, probe, tmp_path):
+    """
+    Pace both loops by one recorder that reports in each namespace.
+
+    Each recorded lockstep plant waits for the recorder's acknowledgements on recorder/status
+    in its own namespace: the one recorder of /a and /b must report in both, or neither plant
+    gets past its first recorder_lag steps. Every state of both loops is in the one bag.
+    """
+    from std_msgs.msg import Float64MultiArray
+    end = 1.0
+    statuses = {ns: probe.subscribe(contract.in_namespace(contract.PLANT_STATUS, ns),
+                                    Float64MultiArray) for ns in LAWS}
+    bag = tmp_path / 'paced'
+    recorder = nodes('recorder', '-o', str(bag), '--namespace', *LAWS)
+    loops = []
+    for ns, law in LAWS.items():
+        ros_args = ('-r', f'__ns:={ns}')
+        clock = ('-r', f'/clock:={ns}/clock')
+        loops += [nodes('plant_simulator', ros_args=ros_args, case='disturbed', end_time=end,
+                        **contract.lockstep_plant_settings(2, recorded=True)),
+                  nodes('controller', ros_args=ros_args + clock, mode='lockstep',
+                        controller_type=law, use_sim_time=True),
+                  nodes('trajectory_generator', ros_args=ros_args + clock, mode='lockstep',
+                        use_sim_time=True)]
+
+    def finished(ns: str) -> bool:
+        last = statuses[ns].last()
+        return last is not None and last.data[1] == contract.PlantState.FINISHED
+
+    for ns in LAWS:
+        harness.wait_until(lambda ns=ns: finished(ns), harness.RUN_TIMEOUT,
+                           f'the plant of {ns} to finish at t = {end} s')
+    for process in loops:
+        process.send(signal.SIGINT)
+    for process in loops:
+        assert process.wait() == 0, f'{process.module} exit status'
+    assert recorder.stop() == 0, 'recorder exit status'
+    for ns in LAWS:
+        states = read_run(bag, namespace=ns).joint_states
+        # x_0 (re-sent until the first command) and every state to t = end, once each.
+        assert sorted(set(np.round(states.stamp * harness.RATE).astype(int))) == \
+            list(range(round(end * harness.RATE) + 1)), ns

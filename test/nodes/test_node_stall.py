@@ -100,7 +100,11 @@ def test_a_stopped_plant_brakes_from_the_period_its_command_aged(nodes, probe):
     assert 98 <= held_periods <= 102, (held_periods, efforts[held - 2:held + 3])
     # The safe input until the controller answers the caught-up states again.
     assert braked >= (stalled - COMMAND_TIMEOUT) * harness.RATE - 5, braked
-    assert trips_before + 1 == after['watchdog_trips'], after
+    # The stall is one trip. On a loaded two-core machine the controller's catch-up through
+    # the stall's backlog may leave one more short gap in the commands right after it (a
+    # fresh-clone CI run, 2026-12-24: a second trip 89 ms after the first cleared, 16 ms long,
+    # in 1 of 7 runs); never more than that one.
+    assert after['watchdog_trips'] - trips_before in (1, 2), after
     during = [s for s in statuses(status) if s['state'] == harness.COMMAND_TIMEOUT]
     assert during and all(s['braking'] == 1.0 for s in during)
     assert f'no valid command for {COMMAND_TIMEOUT:g} s: zero current and the holding brake' \

@@ -64,10 +64,10 @@ def _nodes(context):
         msg = f'laws:={",".join(laws)}: each of {", ".join(CONTROLLERS)} at most once'
         raise ValueError(msg)
     if not laws:
-        return _loop(namespace, controller_type, case, mode, bag, bag)
+        return _loop(namespace, controller_type, case, mode, bag, own_recorder=True)
     loops = [f'{namespace.rstrip("/")}/{law}' for law in laws]
     actions = [action for law, ns in zip(laws, loops)
-               for action in _loop(ns, law, case, mode, bag, '')]
+               for action in _loop(ns, law, case, mode, bag, own_recorder=False)]
     if bag:
         actions.append(Node(package=PACKAGE, executable='recorder', name='recorder',
                             namespace=namespace, output='screen',
@@ -75,8 +75,8 @@ def _nodes(context):
     return actions
 
 
-def _loop(namespace, controller_type, case, mode, bag, recorded_here):
-    """Plant, generator and controller in one namespace; the recorder too if recorded_here."""
+def _loop(namespace, controller_type, case, mode, bag, own_recorder):
+    """Plant, generator and controller in one namespace, and its recorder of bag if own."""
     lockstep = mode == 'lockstep'
     # The plant publishes its clock in the loop's namespace; rclpy's time source reads /clock.
     clock = [('/clock', f'{namespace.rstrip("/")}/clock')] if namespace != '/' else []
@@ -101,7 +101,7 @@ def _loop(namespace, controller_type, case, mode, bag, recorded_here):
              parameters=[os.path.join(config, 'controller.yaml'),
                          {'mode': mode, 'controller_type': controller_type}, simulated]),
     ]
-    if recorded_here:
+    if bag and own_recorder:
         arguments = ['-o', bag] + (['--clock'] if lockstep else [])
         actions.append(Node(package=PACKAGE, executable='recorder', name='recorder',
                             namespace=namespace, output='screen', arguments=arguments,

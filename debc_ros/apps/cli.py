@@ -28,13 +28,19 @@ import threading
 import time
 from typing import Any, Callable
 
-__all__ = ['dask_client', 'fail', 'hold_sigint', 'Progress', 'shut_down']
+__all__ = ['dask_client', 'fail', 'hold_sigint', 'interrupted', 'Progress', 'shut_down']
 
 
 def fail(message: object) -> int:
     """Print the one-line error of a command and return its exit status."""
     print(f'error: {message}', file=sys.stderr)
     return 2
+
+
+def interrupted(message: object) -> int:
+    """Print what a Ctrl-C left behind and return the exit status of an interrupted command."""
+    print(message, file=sys.stderr)
+    return 130
 
 
 class Progress:

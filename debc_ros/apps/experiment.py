@@ -44,7 +44,7 @@ import time
 from typing import Sequence
 
 from debc_ros import contract
-from debc_ros.apps.cli import fail, Progress
+from debc_ros.apps.cli import fail, interrupted, Progress
 from debc_ros.bag.analyze import analyze
 from debc_ros.bag.errors import BagError
 from debc_ros.bag.report import RunSummary, write_report
@@ -710,8 +710,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ExperimentError, OSError) as error:
         return fail(error)
     except KeyboardInterrupt:
-        print('error: interrupted', file=sys.stderr)
-        return 130
+        return interrupted('error: interrupted')
 
 
 if __name__ == '__main__':

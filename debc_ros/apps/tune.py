@@ -35,7 +35,7 @@ import sys
 import time
 from typing import Any, Callable, Sequence
 
-from debc_ros.apps.cli import dask_client, fail, hold_sigint, Progress, shut_down
+from debc_ros.apps.cli import dask_client, fail, hold_sigint, interrupted, Progress, shut_down
 from debc_ros.core import tuning
 from debc_ros.core.batch import COEFFICIENTS, simulate_batch
 from debc_ros.core.controllers import DEFAULT_BOUNDS, tunable as tunable_laws
@@ -349,13 +349,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (OSError, TimeoutError) as error:
         return fail(error)
     except KeyboardInterrupt:
-        print('interrupted before the cluster started; nothing written', file=sys.stderr)
-        return 130
+        return interrupted('interrupted before the cluster started; nothing written')
     path = args.output / 'tuned.json'
     if report['partial']:
-        print(f'interrupted: {len(report["controllers"])} of {len(settings.laws)} laws written '
-              f'to {path} (marked partial)', file=sys.stderr)
-        return 130
+        return interrupted(f'interrupted: {len(report["controllers"])} of {len(settings.laws)} '
+                           f'laws written to {path} (marked partial)')
     for law, entry in report['controllers'].items():
         t = entry['true_plant']
         print(f'{law}: objective {entry["objective"]:.5f}, robust_stable '

@@ -41,7 +41,7 @@ import numpy as np
 
 from .animation import write_arm_gif
 from .errors import BagError
-from .reader import ArraySeries, open_bag, read_run, RunData
+from .reader import ArraySeries, Bag, open_bag, read_run, RunData
 
 __all__ = ['AnalysisResult', 'analyze', 'compare', 'main']
 
@@ -264,7 +264,7 @@ def _figures(result: AnalysisResult, dist: dict[str, Any] | None, out_dir: Path)
     return paths
 
 
-def analyze(path: Path | str, out_dir: Path | str | None = None, *, transient: float = 1.0,
+def analyze(path: Path | str | Bag, out_dir: Path | str | None = None, *, transient: float = 1.0,
             figures: bool = True, end: float | None = None,
             namespace: str | None = None, animation: bool = False) -> AnalysisResult:
     """
@@ -349,7 +349,7 @@ def compare(path: Path | str, out_dir: Path | str | None = None, *, case: str = 
                'compare needs loops in namespaces (recorder --namespace a b)')
         raise BagError(msg)
     target = Path(out_dir) if out_dir is not None else _default_out_dir(bag.path)
-    results = [analyze(bag.path, target / ns.strip('/').replace('/', '_'), transient=transient,
+    results = [analyze(bag, target / ns.strip('/').replace('/', '_'), transient=transient,
                        namespace=ns, animation=case == 'disturbed') for ns in found]
     laws = [law_of(r.segments[0]['labels']) if r.segments else r.namespace for r in results]
     runs = [RunSummary(controller=law, case=case, bag=r.bag, metrics=r.metrics,

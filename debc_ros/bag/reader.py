@@ -567,16 +567,17 @@ def open_bag(path: Path | str) -> Bag:
     return Bag(path)
 
 
-def read_run(path: Path | str, required: Sequence[str] = ('/joint_states',),
+def read_run(path: Path | str | Bag, required: Sequence[str] = ('/joint_states',),
              namespace: str | None = None) -> RunData:
     """
     Decode a run's topics into numpy arrays.
 
     Every JointState, Float64MultiArray and Clock topic is decoded; ``required`` topics must
     have messages, else BagError. ``namespace`` picks the run of a bag that holds several
-    (loops in namespaces); None takes the only one.
+    (loops in namespaces); None takes the only one. ``path`` may be a bag already opened, so
+    that the runs of several namespaces are read from one scan.
     """
-    bag = open_bag(path)
+    bag = path if isinstance(path, Bag) else open_bag(path)
     if bag.message_count == 0:
         raise _bag_error(bag.path, 'bag has no messages')
     run = RunData(bag.path, tuple(bag.files), bag.closed, bag.truncated, bag.topics,

@@ -502,18 +502,20 @@ class ControllerNode(SetupNode):
         command = command_cdr(u1, u2)
         self._cmd_pub.publish(command)
         done = time.perf_counter()
+        # Realtime without the plant's origin: this first answered state is plant time 0.
+        sets_origin = not self.lockstep and self._last_stamp < 0 and self._origin_ns is None
         if self.lockstep:
             latency = done - received
             self._sent = (command, done)   # lockstep publishes every command
         else:
             latency = (time.time_ns() - state.stamp) / 1e9
-            if self._last_stamp < 0 and self._origin_ns is None:
+            if sets_origin:
                 self._first_stamp = state.stamp
-                self._last_stamp = t_ns
-                self._publish_status()
         self._last_u = (u1, u2)
         self._last_stamp = t_ns
         self._samples += 1
+        if sets_origin:
+            self._publish_status()
 
         period = 0.0 if self._last_tick is None else start - self._last_tick
         self._last_tick = start

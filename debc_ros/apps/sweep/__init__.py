@@ -30,10 +30,9 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-import sys
 from typing import Sequence
 
-from debc_ros.apps.cli import fail
+from debc_ros.apps.cli import fail, interrupted
 
 from .engine import run_chunk, run_sweep, SweepResult
 from .report import summarize, verify_ros, write_report
@@ -72,12 +71,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (OSError, TimeoutError) as error:
         return fail(error)
     except KeyboardInterrupt:
-        print('interrupted before any run finished; nothing written', file=sys.stderr)
-        return 130
+        return interrupted('interrupted before any run finished; nothing written')
     if result.partial:
-        print(f'interrupted: {result.rows} of {result.total} runs written to '
-              f'{result.output} (marked partial)', file=sys.stderr)
-        return 130
+        return interrupted(f'interrupted: {result.rows} of {result.total} runs written to '
+                           f'{result.output} (marked partial)')
     if args.verify_ros:
         from debc_ros.apps.experiment import ExperimentError
         try:

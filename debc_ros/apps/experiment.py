@@ -431,9 +431,9 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
     try:
         # The report shows the arm moving in the disturbed case, the paper's figures' case.
         result = analyze(bag, out_dir / 'analysis', end=duration,
-                         animation=case == 'disturbed')
+                         animation=case == 'disturbed', samples=True)
         metrics, figures, segments = result.metrics, list(result.figures), result.segments
-        traces = (result.t, result.q - result.q_d, result.u)
+        traces = result.display.traces()
         if saturation is not None and len(result.t) > 1:
             scenario = saturation.figures(result.t, result.q - result.q_d, result.u)
         if outage and restarted_at is not None:

@@ -16,18 +16,23 @@
 Sequential, non-seeking scan of MCAP files into flat message tables.
 
 The scan never uses the summary section, so it reads files whose writer was killed: records
-are taken in file order and a partial record at the end of an unfinished file is dropped. Chunk
+are taken in file order and a partial record at the end of an unfinished file is dropped.
+:func:`blocks` gives a file chunk by chunk (memory bounded by one chunk, whatever the file's
+size); :func:`scan` collects one table of the whole file. Chunk
 contents are located through the message index records that follow each chunk (vectorised);
 without a usable index the chunk is walked record by record.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, field
+import io
 from io import BytesIO
-import mmap
+import os
 from pathlib import Path
 import struct
+from typing import BinaryIO
 import zlib
 
 from mcap.data_stream import ReadDataStream
@@ -70,30 +75,42 @@ class ScanResult:
     truncated: bool = False
 
 
-class _Blocks:
-    """Collects message tables per chunk and concatenates them once at the end."""
+@dataclass
+class Block:
+    """The messages of one chunk, or of a run of unchunked ones: offsets point into buffer."""
+
+    buffer: bytes
+    channel_id: np.ndarray
+    log_time: np.ndarray
+    publish_time: np.ndarray
+    start: np.ndarray
+    end: np.ndarray
+
+
+_LOOSE_BLOCK = 4 << 20   # bytes of unchunked messages given as one block
+
+
+class _Loose:
+    """Unchunked messages collected into blocks."""
 
     def __init__(self) -> None:
-        self.buffers: list[bytes] = []
-        self.tables: list[tuple[np.ndarray, ...]] = []
-        self.size = 0
+        self.buffer = bytearray()
+        self.rows: list[tuple[int, int, int, int, int]] = []
 
-    def add(self, buffer: bytes, cid: np.ndarray, log: np.ndarray, pub: np.ndarray,
-            start: np.ndarray, end: np.ndarray) -> None:
-        base = self.size
-        self.buffers.append(buffer)
-        self.size += len(buffer)
-        self.tables.append((cid, log, pub, start + base, end + base))
+    @property
+    def size(self) -> int:
+        return len(self.buffer)
 
-    def finish(self, result: ScanResult) -> None:
-        result.buffer = self.buffers[0] if len(self.buffers) == 1 else b''.join(self.buffers)
-        if self.tables:
-            cid, log, pub, start, end = (np.concatenate(col) for col in zip(*self.tables))
-            result.channel_id = cid.astype(np.uint16, copy=False)
-            result.log_time = log.astype(np.int64, copy=False)
-            result.publish_time = pub.astype(np.int64, copy=False)
-            result.start = start.astype(np.int64, copy=False)
-            result.end = end.astype(np.int64, copy=False)
+    def add(self, body: bytes) -> None:
+        cid, _, log, pub = _MESSAGE.unpack_from(body, 0)
+        start = len(self.buffer)
+        self.buffer += body[22:]
+        self.rows.append((cid, log, pub, start, len(self.buffer)))
+
+    def block(self) -> Block:
+        block = Block(bytes(self.buffer), *_rows_to_arrays(self.rows))
+        self.buffer, self.rows = bytearray(), []
+        return block
 
 
 def _corrupt(path: Path, offset: int, what: str) -> BagError:
@@ -199,116 +216,168 @@ def _decompress(compression: str, payload: bytes | memoryview, size: int, path: 
     raise BagError(msg)
 
 
-def _load(path: Path) -> bytes | mmap.mmap:
+def _load(path: Path) -> BinaryIO:
+    """Open a file for sequential reading; ``.mcap.zstd`` is decompressed as it is read."""
     try:
+        handle = path.open('rb')
         if path.name.endswith('.zstd'):
-            with path.open('rb') as handle:
-                reader = zstandard.ZstdDecompressor().stream_reader(handle)
-                return reader.read()
-        with path.open('rb') as handle:
-            if path.stat().st_size == 0:
-                return b''
-            return mmap.mmap(handle.fileno(), 0, access=mmap.ACCESS_READ)
+            return zstandard.ZstdDecompressor().stream_reader(handle, closefd=True)
+        return handle
     except FileNotFoundError:
         msg = f'{path}: no such file'
-        raise BagError(msg) from None
-    except zstandard.ZstdError as exc:
-        msg = f'{path}: cannot decompress ({exc})'
         raise BagError(msg) from None
     except OSError as exc:
         msg = f'{path}: cannot read ({exc.strerror})'
         raise BagError(msg) from None
 
 
-def scan(path: Path, *, strict: bool) -> ScanResult:
-    """
-    Scan one MCAP file (``.mcap`` or ``.mcap.zstd``) from start to end.
+class _Stream:
+    """Sequential reads that track the file offset and the last 8 bytes seen."""
 
-    With ``strict`` (the bag says it was closed) a missing footer is corruption; otherwise the
-    file may end anywhere and everything before the last complete record is returned.
+    def __init__(self, handle: BinaryIO, path: Path) -> None:
+        self.handle, self.path = handle, path
+        self.pos = 0
+        self.tail = b''
+        try:
+            self.size: int | None = os.fstat(handle.fileno()).st_size
+        except (AttributeError, OSError, io.UnsupportedOperation):
+            self.size = None   # a decompressing stream
+
+    def read(self, n: int) -> bytes:
+        """Return n bytes, or fewer at the end of the file (a record that runs past it)."""
+        if self.size is not None and self.pos + n > self.size:
+            n = self.size - self.pos
+        parts = []
+        while n > 0:
+            try:
+                data = self.handle.read(min(n, 1 << 26))
+            except zstandard.ZstdError as exc:
+                msg = f'{self.path}: cannot decompress ({exc})'
+                raise BagError(msg) from None
+            except OSError as exc:
+                msg = f'{self.path}: cannot read ({exc.strerror})'
+                raise BagError(msg) from None
+            if not data:
+                break
+            parts.append(data)
+            n -= len(data)
+            self.pos += len(data)
+        data = parts[0] if len(parts) == 1 else b''.join(parts)
+        self.tail = (self.tail + data[-8:])[-8:]
+        return data
+
+
+def blocks(path: Path, result: ScanResult, *, strict: bool) -> Iterator[Block]:
     """
-    data = _load(path)
-    result = ScanResult(path=path)
-    size = len(data)
-    if size == 0:
-        msg = f'{path}: empty file'
-        raise BagError(msg)
-    if size < 8 or data[:8] != MAGIC:
-        msg = f'{path}: not an MCAP file (bad magic)'
-        raise BagError(msg)
-    closed_file = size >= 16 and data[size - 8:] == MAGIC
-    blocks = _Blocks()
-    loose: list[tuple[int, int, int, int, int]] = []
-    view = memoryview(data)
-    unpack_record = _RECORD.unpack_from
-    pos = 8
-    try:
-        while pos < size:
-            if pos + 9 > size:
+    Yield one MCAP file's messages chunk by chunk, in file order, reading it once from the start.
+
+    Definitions (schemas, channels, metadata) go to ``result`` as they are read, before the
+    messages that use them; ``complete`` and ``truncated`` are set when the generator ends. At
+    most one chunk (or 4 MB of unchunked messages) is held at a time. With ``strict`` (the bag
+    says it was closed) a missing footer is corruption; otherwise the file may end anywhere and
+    everything before the last complete record is given.
+    """
+    with _load(path) as handle:
+        stream = _Stream(handle, path)
+        magic = stream.read(8)
+        if not magic:
+            msg = f'{path}: empty file'
+            raise BagError(msg)
+        if magic != MAGIC:
+            msg = f'{path}: not an MCAP file (bad magic)'
+            raise BagError(msg)
+        loose = _Loose()
+        header = stream.read(9)
+        while header:
+            offset = stream.pos - len(header)
+            if len(header) < 9:
                 result.truncated = True
                 break
-            opcode, length = unpack_record(data, pos)
-            body = pos + 9
-            nxt = body + length
-            if nxt > size:
-                result.truncated = True
-                break
+            opcode, length = _RECORD.unpack(header)
             if opcode not in _KNOWN_OPCODES and opcode < 0x80:
-                raise _corrupt(path, pos, f'invalid record opcode 0x{opcode:02x}')
+                raise _corrupt(path, offset, f'invalid record opcode 0x{opcode:02x}')
+            body = stream.read(length)
+            if len(body) < length:
+                result.truncated = True
+                break
+            header = b''
             if opcode == 0x06:
-                nxt = _chunk(view, body, nxt, pos, result, blocks, path)
-            elif opcode == 0x05:
+                if loose.rows:
+                    yield loose.block()
+                block, header = _chunk(body, offset, stream, result, path)
+                yield block
+                continue
+            if opcode == 0x05:
                 if length < 22:
-                    raise _corrupt(path, pos, 'short message record')
-                cid, _, log, pub = _MESSAGE.unpack_from(data, body)
-                loose.append((cid, log, pub, body + 22, nxt))
+                    raise _corrupt(path, offset, 'short message record')
+                loose.add(body)
+                if loose.size >= _LOOSE_BLOCK:
+                    yield loose.block()
             elif opcode == 0x03:
-                schema = _parse(Schema, view[body:nxt], path, pos)
+                schema = _parse(Schema, body, path, offset)
                 result.schemas[schema.id] = schema
             elif opcode == 0x04:
-                channel = _parse(Channel, view[body:nxt], path, pos)
+                channel = _parse(Channel, body, path, offset)
                 result.channels[channel.id] = channel
             elif opcode == 0x0C:
-                record = _parse(Metadata, view[body:nxt], path, pos)
+                record = _parse(Metadata, body, path, offset)
                 result.metadata[record.name] = record.metadata
             elif opcode == 0x02:
-                result.complete = nxt + 8 <= size and data[nxt:nxt + 8] == MAGIC
+                result.complete = stream.read(8) == MAGIC
                 if not result.complete:
                     result.truncated = True
                 break
-            pos = nxt
-        if loose:
-            # Unchunked messages point into the file itself.
-            blocks.add(bytes(view[:pos]), *_rows_to_arrays(loose))
-    finally:
-        view.release()
-    if (strict or closed_file) and not result.complete:
-        raise _corrupt(path, pos, 'file is truncated (no footer)')
-    blocks.finish(result)
-    if isinstance(data, mmap.mmap):
-        data.close()
+            header = stream.read(9)
+        if loose.rows:
+            yield loose.block()
+        if not result.complete:
+            # Read to the end: a file that ends with the magic was closed by its writer.
+            while stream.read(1 << 20):
+                pass
+            closed_file = stream.pos >= 16 and stream.tail == MAGIC
+            if strict or closed_file:
+                raise _corrupt(path, stream.pos, 'file is truncated (no footer)')
+
+
+def scan(path: Path, *, strict: bool) -> ScanResult:
+    """Scan one MCAP file (``.mcap`` or ``.mcap.zstd``) into one table of all its messages."""
+    result = ScanResult(path=path)
+    found = list(blocks(path, result, strict=strict))
+    result.buffer = found[0].buffer if len(found) == 1 else b''.join(b.buffer for b in found)
+    if found:
+        base = np.cumsum([0] + [len(b.buffer) for b in found[:-1]])
+        result.channel_id = np.concatenate([b.channel_id for b in found]).astype(np.uint16)
+        result.log_time = np.concatenate([b.log_time for b in found])
+        result.publish_time = np.concatenate([b.publish_time for b in found])
+        result.start = np.concatenate([b.start + o for b, o in zip(found, base)])
+        result.end = np.concatenate([b.end + o for b, o in zip(found, base)])
     return result
 
 
-def _chunk(view: memoryview, body: int, stop: int, offset: int, result: ScanResult,
-           blocks: _Blocks, path: Path) -> int:
-    """Decode one chunk plus the message index records right after it; return the next offset."""
-    if stop - body < _CHUNK.size + 4:
+def _chunk(body: bytes, offset: int, stream: _Stream, result: ScanResult,
+           path: Path) -> tuple[Block, bytes]:
+    """
+    Decode one chunk plus the message index records that follow it.
+
+    Returns the chunk's messages and the header of the record after the indexes (b'' at the end
+    of the file), which the caller reads on from.
+    """
+    if len(body) < _CHUNK.size + 4:
         raise _corrupt(path, offset, 'short chunk record')
-    _, _, uncompressed_size, crc = _CHUNK.unpack_from(view, body)
-    pos = body + _CHUNK.size
-    (name_len,) = _U32.unpack_from(view, pos)
+    _, _, uncompressed_size, crc = _CHUNK.unpack_from(body, 0)
+    pos = _CHUNK.size
+    (name_len,) = _U32.unpack_from(body, pos)
     pos += 4
-    if pos + name_len + 8 > stop:
+    if pos + name_len + 8 > len(body):
         raise _corrupt(path, offset, 'bad chunk header')
-    compression = bytes(view[pos:pos + name_len]).decode('ascii', 'replace')
+    compression = body[pos:pos + name_len].decode('ascii', 'replace')
     pos += name_len
-    (records_len,) = _U64.unpack_from(view, pos)
+    (records_len,) = _U64.unpack_from(body, pos)
     pos += 8
-    if pos + records_len > stop:
+    if pos + records_len > len(body):
         raise _corrupt(path, offset, 'chunk records run past the record end')
-    records = _decompress(compression, view[pos:pos + records_len], uncompressed_size, path,
-                          offset)
+    records = _decompress(compression, memoryview(body)[pos:pos + records_len],
+                          uncompressed_size, path, offset)
     if len(records) != uncompressed_size:
         raise _corrupt(path, offset, 'chunk size does not match its header')
     if crc and zlib.crc32(records) != crc:
@@ -316,22 +385,31 @@ def _chunk(view: memoryview, body: int, stop: int, offset: int, result: ScanResu
     records = bytes(records)
     # Message indexes for this chunk follow it directly.
     index: list[tuple[int, bytes]] = []
-    nxt = stop
-    size = len(view)
-    while nxt + 9 <= size:
-        opcode, length = _RECORD.unpack_from(view, nxt)
-        if opcode != 0x07 or nxt + 9 + length > size or length < 6:
+    damaged = False   # an index record that does not parse: the chunk is walked instead
+    while True:
+        header = stream.read(9)
+        if len(header) < 9:
             break
-        channel_id = int.from_bytes(view[nxt + 9:nxt + 11], 'little')
-        (entries_len,) = _U32.unpack_from(view, nxt + 11)
-        if entries_len % 16 or 15 + entries_len > 9 + length:
+        opcode, length = _RECORD.unpack(header)
+        if opcode != 0x07 or length < 6:
             break
-        index.append((channel_id, bytes(view[nxt + 15:nxt + 15 + entries_len])))
-        nxt += 9 + length
+        entry = stream.read(length)
+        if len(entry) < length:
+            result.truncated = True   # the file ends inside an index record
+            return _located(records, index, result, path), b''
+        (entries_len,) = _U32.unpack_from(entry, 2)
+        if entries_len % 16 or 6 + entries_len > length:
+            damaged = True
+        if not damaged:
+            index.append((int.from_bytes(entry[:2], 'little'), entry[6:6 + entries_len]))
+    return _located(records, [] if damaged else index, result, path), header
+
+
+def _located(records: bytes, index: list[tuple[int, bytes]], result: ScanResult,
+             path: Path) -> Block:
     table = _indexed_chunk(records, index, result, path)
     if table is None:
         rows: list[tuple[int, int, int, int, int]] = []
         _walk(records, 0, len(records), result, path, rows)
         table = _rows_to_arrays(rows)
-    blocks.add(records, *table)
-    return nxt
+    return Block(records, *table)

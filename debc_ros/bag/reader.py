@@ -31,7 +31,7 @@ labels.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Union
@@ -43,7 +43,7 @@ import numpy as np
 import yaml
 
 from ._cdr import decode_messages, Decoded, LAYOUTS
-from ._mcap_scan import scan, ScanResult
+from ._mcap_scan import Block, blocks, scan, ScanResult
 from ._sqlite_scan import scan_sqlite
 from .errors import BagError
 
@@ -55,6 +55,7 @@ __all__ = [
     'RawMessage',
     'RunData',
     'TopicInfo',
+    'law_internals',
     'open_bag',
     'read_run',
 ]
@@ -201,8 +202,7 @@ class RunData:
         telemetry = self._typed(TELEMETRY, ArraySeries)
         if telemetry is None:
             return self._typed(DIAGNOSTICS_OLD, ArraySeries)
-        return _columns(telemetry, lambda name: name not in LOOP_STATS_LABELS,
-                        DIAGNOSTICS_OLD)
+        return law_internals(telemetry)
 
     @property
     def loop_stats(self) -> ArraySeries | None:
@@ -319,32 +319,80 @@ class Bag:
 
     def __init__(self, path: Path | str) -> None:
         self.path, self.files, self.metadata = _locate(Path(path))
-        strict = self.metadata is not None
-        if strict and self.metadata.get('storage_identifier') == 'sqlite3':
-            self.scans: list[ScanResult] = scan_sqlite(self.path)
+        self._strict = self.metadata is not None
+        self._scans: list[ScanResult] | None = None
+        # Opening reads every file once, chunk by chunk, keeping definitions and counts only.
+        if self._strict and self.metadata.get('storage_identifier') == 'sqlite3':
+            self._scans = scan_sqlite(self.path)
+            found = [(r, _counts(r.channel_id)) for r in self._scans]
         else:
-            self.scans = [scan(f, strict=strict) for f in self.files]
-        self.closed = strict and all(s.complete for s in self.scans)
-        self.truncated = any(s.truncated for s in self.scans)
+            found = []
+            for f in self.files:
+                result = ScanResult(path=f)
+                counts: dict[int, int] = {}
+                for block in blocks(f, result, strict=self._strict):
+                    for cid, n in _counts(block.channel_id).items():
+                        counts[cid] = counts.get(cid, 0) + n
+                found.append((result, counts))
+        self.closed = self._strict and all(r.complete for r, _ in found)
+        self.truncated = any(r.truncated for r, _ in found)
         self.warnings: list[str] = []
-        self.topics = self._topics()
+        self.topics = self._topics(found)
 
-    def _topics(self) -> dict[str, TopicInfo]:
+    @property
+    def scans(self) -> list[ScanResult]:
+        """Every file's messages as one table each, read on first use (whole files in memory)."""
+        if self._scans is None:
+            self._scans = [scan(f, strict=self._strict) for f in self.files]
+        return self._scans
+
+    def stream(self, topics: Sequence[str]) -> Iterator[dict[str, Series]]:
+        """
+        Yield the messages of ``topics`` (of known types) chunk by chunk, in file order.
+
+        Each item maps a topic to its messages in one chunk. Memory is bounded by one chunk
+        whatever the bag's length: the way to read long runs. A topic's pieces concatenated
+        equal :meth:`decode` of it.
+        """
+        wanted = {name for name in topics
+                  if name in self.topics and self.topics[name].msgtype in LAYOUTS}
+        if self._scans is not None:   # read whole already (sqlite3 bags are, when opened)
+            files: Iterable = ((r, [_as_block(r)]) for r in self._scans)
+        else:
+            files = ((r, blocks(r.path, r, strict=self._strict))
+                     for r in (ScanResult(path=f) for f in self.files))
+        for result, found in files:
+            for block in found:
+                by_topic: dict[str, list[int]] = {}
+                for cid, channel in result.channels.items():
+                    if channel.topic in wanted:
+                        by_topic.setdefault(channel.topic, []).append(cid)
+                pieces = {}
+                for topic, cids in by_topic.items():
+                    rows = np.flatnonzero(np.isin(block.channel_id, cids))
+                    if rows.size:
+                        msgtype = self.topics[topic].msgtype
+                        pieces[topic] = _series(
+                            topic, msgtype, block.log_time[rows] * 1e-9,
+                            decode_messages(msgtype, block.buffer, block.start[rows],
+                                            block.end[rows], topic))
+                if pieces:
+                    yield pieces
+
+    def _topics(self, found: list[tuple[ScanResult, dict[int, int]]]) -> dict[str, TopicInfo]:
         counts: dict[str, int] = {}
         types: dict[str, str] = {}
         qos: dict[str, tuple[dict[str, Any], ...]] = {}
         hashes: dict[str, str] = {}
-        for result in self.scans:
-            ids, per_id = np.unique(result.channel_id, return_counts=True)
-            found = dict(zip(ids.tolist(), per_id.tolist()))
+        for result, per_channel in found:
             for cid, channel in result.channels.items():
                 schema = result.schemas.get(channel.schema_id)
                 types.setdefault(channel.topic, schema.name if schema else '')
-                counts[channel.topic] = counts.get(channel.topic, 0) + found.get(cid, 0)
+                counts[channel.topic] = counts.get(channel.topic, 0) + per_channel.get(cid, 0)
                 qos.setdefault(channel.topic,
                                _qos_list(channel.metadata.get('offered_qos_profiles', '')))
                 hashes.setdefault(channel.topic, channel.metadata.get('topic_type_hash', ''))
-            unknown = set(found) - set(result.channels)
+            unknown = set(per_channel) - set(result.channels)
             if unknown:
                 self.warnings.append(f'{result.path.name}: messages on undeclared channels '
                                      f'{sorted(unknown)} skipped')
@@ -366,6 +414,10 @@ class Bag:
         return {name: TopicInfo(name, types[name], counts[name], qos.get(name, ()),
                                 hashes.get(name, ''))
                 for name in sorted(counts)}
+
+    def run_namespace(self, wanted: str | None = None) -> str:
+        """Name the run to read: ``wanted``, or the only one; raises BagError."""
+        return _run_namespace(self.path, list(self.topics), wanted)
 
     @property
     def message_count(self) -> int:
@@ -410,7 +462,7 @@ class Bag:
         if info is None or info.message_count == 0 or info.msgtype not in LAYOUTS:
             return None
         times: list[np.ndarray] = []
-        groups: list[tuple[int, Decoded]] = []
+        groups: list[Decoded] = []
         base = 0
         for result in self.scans:
             rows = self._selection(result, [topic])
@@ -419,17 +471,31 @@ class Bag:
             for group in decode_messages(info.msgtype, result.buffer, result.start[rows],
                                          result.end[rows], topic):
                 group.rows = group.rows + base
-                groups.append((int(group.rows.min()), group))
+                groups.append(group)
             times.append(result.log_time[rows])
             base += rows.size
         t = np.concatenate(times) * 1e-9
-        groups.sort(key=lambda item: item[0])
-        ordered = [group for _, group in groups]
-        if info.msgtype == JOINT_STATE:
-            return _joint_states(topic, t, ordered)
-        if info.msgtype == MULTI_ARRAY:
-            return _arrays(topic, t, ordered)
-        return _clock(topic, t, ordered)
+        return _series(topic, info.msgtype, t, groups)
+
+
+def _counts(channel_id: np.ndarray) -> dict[int, int]:
+    ids, per_id = np.unique(channel_id, return_counts=True)
+    return dict(zip(ids.tolist(), per_id.tolist()))
+
+
+def _as_block(result: ScanResult) -> Block:
+    return Block(result.buffer, result.channel_id, result.log_time, result.publish_time,
+                 result.start, result.end)
+
+
+def _series(topic: str, msgtype: str, t: np.ndarray, groups: Sequence[Decoded]) -> Series:
+    """Arrays of one topic's messages (receive times t, s), from their decoded groups."""
+    ordered = sorted(groups, key=lambda group: int(group.rows.min()))
+    if msgtype == JOINT_STATE:
+        return _joint_states(topic, t, ordered)
+    if msgtype == MULTI_ARRAY:
+        return _arrays(topic, t, ordered)
+    return _clock(topic, t, ordered)
 
 
 def _stamp(group: Decoded) -> np.ndarray:
@@ -540,6 +606,11 @@ def _columns(series: ArraySeries, keep: Callable[[str], bool], topic: str) -> Ar
     labels = tuple(tuple(n for n in group if keep(n)) for group in series.labels)
     return ArraySeries(topic, series.t, series.stamp, names, series.values[:, cols],
                        series.label_index, labels)
+
+
+def law_internals(telemetry: ArraySeries) -> ArraySeries:
+    """Give the law's elements of a telemetry series, its loop statistics left out."""
+    return _columns(telemetry, lambda name: name not in LOOP_STATS_LABELS, DIAGNOSTICS_OLD)
 
 
 def _clock(topic: str, t: np.ndarray, groups: list[Decoded]) -> ClockSeries:

@@ -33,13 +33,31 @@ from typing import Any
 from debc_ros.core.reproduction import CLAIMS, judge
 import numpy as np
 
-__all__ = ['law_of', 'RunSummary', 'overlay_figures', 'windowed_rms', 'write_report']
+__all__ = ['law_of', 'RunSummary', 'overlay_figures', 'Traces', 'windowed_rms', 'write_report']
 
 TABLE_KEYS = ('rms_error_steady_phi', 'rms_error_steady_ell', 'max_error_steady_phi',
               'max_error_steady_ell', 'rms_input_steady_phi', 'rms_input_steady_ell',
               'chattering_steady_phi', 'chattering_steady_ell')
 HEADINGS = ('RMS e_phi (rad)', 'RMS e_ell (m)', 'max e_phi (rad)', 'max e_ell (m)',
             'RMS u1 (A)', 'RMS u2 (A)', 'var u1 (A/s)', 'var u2 (A/s)')
+
+
+@dataclass(frozen=True)
+class Traces:
+    """A run's series for the overlays: per joint (t (s), values), at display resolution."""
+
+    #: q - q_d (rad, m).
+    error: list[tuple[np.ndarray, np.ndarray]]
+    #: The RMS of q - q_d over the trailing RMS_WINDOW s.
+    error_rms: list[tuple[np.ndarray, np.ndarray]]
+    #: u (A).
+    inputs: list[tuple[np.ndarray, np.ndarray]]
+
+    @classmethod
+    def from_arrays(cls, t: np.ndarray, error: np.ndarray, inputs: np.ndarray) -> Traces:
+        """Take every sample: t (N,), error and inputs (N, 2)."""
+        rms = windowed_rms(t, error)
+        return cls(*([(t, a[:, i]) for i in range(2)] for a in (error, rms, inputs)))
 
 
 @dataclass
@@ -63,8 +81,8 @@ class RunSummary:
     variant: str = ''
     #: Figures of the run's scenario (e.g. time at the current limit, s), by name.
     scenario: dict[str, Any] = field(default_factory=dict)
-    #: (t (N,), q - q_d (N, 2), u (N, 2)) of the recorded run, for the overlay figures.
-    traces: tuple[np.ndarray, np.ndarray, np.ndarray] | None = field(default=None, repr=False)
+    #: The recorded run's series for the overlay figures.
+    traces: Traces | None = field(default=None, repr=False)
 
     #: The law's preset if not its default ('').
     preset: str = ''
@@ -83,10 +101,10 @@ _SCENARIO = {
 }
 
 
-OVERLAYS = (('tracking_error', 'tracking error', ('e_phi (rad)', 'e_ell (m)'), 1),
+OVERLAYS = (('tracking_error', 'tracking error', ('e_phi (rad)', 'e_ell (m)'), 'error'),
             ('tracking_error_rms', 'RMS tracking error over 0.1 s, log scale',
-             ('e_phi (rad)', 'e_ell (m)'), 1),
-            ('input', 'input', ('u1 (A)', 'u2 (A)'), 2))
+             ('e_phi (rad)', 'e_ell (m)'), 'error_rms'),
+            ('input', 'input', ('u1 (A)', 'u2 (A)'), 'inputs'))
 # Laws that track within 3e-4 rad and laws off by 0.4 rad share the first overlay; on a log
 # scale of their RMS over short windows each can be read.
 RMS_WINDOW = 0.1   # s
@@ -119,16 +137,13 @@ def overlay_figures(out_dir: Path, runs: list[RunSummary]) -> list[tuple[str, li
         omitted = [r.title for r in members if r not in shown]
         if len(shown) < 2:
             continue
-        for stem, what, labels, column in OVERLAYS:
+        for stem, what, labels, series in OVERLAYS:
             fig = Figure(figsize=(8, 5.5))
             axes = fig.subplots(2, 1, sharex=True)
             for j, r in enumerate(shown):
-                t, values = r.traces[0], r.traces[column]
-                if stem == 'tracking_error_rms':
-                    values = windowed_rms(t, values)
                 style = '--' if r.variant or r.preset else '-'
-                for i in range(2):
-                    axes[i].plot(t, values[:, i], style, color=f'C{j % 10}', linewidth=0.8,
+                for i, (t, values) in enumerate(getattr(r.traces, series)):
+                    axes[i].plot(t, values, style, color=f'C{j % 10}', linewidth=0.8,
                                  label=r.title)
             for ax, label in zip(axes, labels):
                 ax.set_ylabel(label)

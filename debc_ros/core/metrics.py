@@ -58,6 +58,145 @@ class TrackingMetrics:
         return out
 
 
+class ExactSum:
+    """
+    Column sums of float64 values, exact until one final rounding.
+
+    The result is the correctly rounded sum, so it does not depend on how the values were split
+    into chunks or in what order they came: a run analysed in one piece and one streamed chunk
+    by chunk give the same metrics to the last bit. Each value m * 2**e (|m| < 2**53) is added
+    into an integer per exponent; the integers are combined exactly at the end.
+    """
+
+    # Every finite float64 is m * 2**(e - 53) with integer m and e >= -1073.
+    _SCALE = 1074 + 53
+
+    def __init__(self, width: int) -> None:
+        self._total = [0] * width
+
+    def add(self, values: np.ndarray) -> None:
+        """Add the rows of values (n, width), all finite."""
+        values = np.asarray(values, dtype=float).reshape(-1, len(self._total))
+        if values.size == 0:
+            return
+        mantissa, exponent = np.frexp(values)
+        digits = (mantissa * 2.0 ** 53).astype(np.int64)   # exact: 53 significant bits
+        shift = exponent.astype(np.int64) + (self._SCALE - 53)   # >= 1
+        # Halves of 26 and 27 bits: their sums stay exact in float64 for 2**26 values.
+        high, low = digits >> 27, digits & ((1 << 27) - 1)
+        for j in range(values.shape[1]):
+            s = shift[:, j]
+            lowest = int(s.min())
+            count = int(s.max()) - lowest + 1
+            highs = np.bincount(s - lowest, weights=high[:, j], minlength=count)
+            lows = np.bincount(s - lowest, weights=low[:, j], minlength=count)
+            total = 0
+            for k in np.flatnonzero(highs):
+                total += int(highs[k]) << (27 + int(k))
+            for k in np.flatnonzero(lows):
+                total += int(lows[k]) << int(k)
+            self._total[j] += total << lowest
+
+    def result(self) -> np.ndarray:
+        """Return the sums, each rounded once to the nearest float64."""
+        return np.array([total / (1 << self._SCALE) for total in self._total])
+
+
+class MetricsAccumulator:
+    """
+    :func:`compute_metrics` over a run given in pieces, in time order, in bounded memory.
+
+    ``add`` takes consecutive slices of the run's arrays; ``result`` equals compute_metrics of
+    the whole arrays exactly.
+    """
+
+    def __init__(self, transient: float = 1.0) -> None:
+        self.transient = float(transient)
+        self.samples = 0
+        self._steady_count = 0
+        self._t0 = self._t_last = self._t_steady = None
+        self._last_u: np.ndarray | None = None
+        self._last_steady = False
+        # Over all samples, and over the steady ones (t >= t0 + transient).
+        self._squares = {part: (ExactSum(2), ExactSum(2)) for part in ('all', 'steady')}
+        self._variation = {part: ExactSum(2) for part in ('all', 'steady')}
+        self._max = {part: [np.zeros(2), np.zeros(2)] for part in ('all', 'steady')}
+
+    def add(self, t: np.ndarray, q: np.ndarray, q_d: np.ndarray, u: np.ndarray) -> None:
+        """Add the next samples: t (n,) s, q, q_d, u (n, 2); all finite."""
+        t = np.asarray(t, dtype=float).reshape(-1)
+        q, q_d, u = (np.asarray(a, dtype=float).reshape(len(t), 2) for a in (q, q_d, u))
+        if len(t) == 0:
+            return
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(q_d)) and np.all(np.isfinite(u))):
+            msg = 'metrics input contains non-finite values'
+            raise ValueError(msg)
+        if self._t0 is None:
+            self._t0 = t[0]
+        err = q - q_d
+        steady = t >= self._t0 + self.transient
+        if self._t_steady is None and steady.any():
+            self._t_steady = t[np.argmax(steady)]
+        # Steps between consecutive inputs, the first against the previous piece's last.
+        previous = u[:1] if self._last_u is None else self._last_u[None, :]
+        steps = np.abs(np.diff(np.concatenate((previous, u)), axis=0))
+        steady_steps = steady & np.concatenate(([self._last_steady], steady[:-1]))
+        if self._last_u is None:
+            steady_steps[0] = False
+        for part, rows, step_rows in (('all', slice(None), slice(None)),
+                                      ('steady', steady, steady_steps)):
+            errors, inputs = self._squares[part]
+            errors.add(err[rows] ** 2)
+            inputs.add(u[rows] ** 2)
+            self._variation[part].add(steps[step_rows])
+            peaks = self._max[part]
+            if np.any(rows) if part == 'steady' else True:
+                peaks[0] = np.maximum(peaks[0], np.max(np.abs(err[rows]), axis=0))
+                peaks[1] = np.maximum(peaks[1], np.max(np.abs(u[rows]), axis=0))
+        self.samples += len(t)
+        self._steady_count += int(steady.sum())
+        self._t_last = t[-1]
+        self._last_u = u[-1]
+        self._last_steady = bool(steady[-1])
+
+    def result(self) -> TrackingMetrics:
+        """Return the metrics of every sample added so far (at least 2)."""
+        if self.samples < 2:
+            msg = f'need at least 2 samples for metrics, got {self.samples}'
+            raise ValueError(msg)
+        duration = float(self._t_last - self._t0)
+        # A run shorter than its transient is judged whole.
+        part = 'steady' if self._t_steady is not None else 'all'
+        n_steady = self._steady_count if part == 'steady' else self.samples
+        steady_duration = float(self._t_last - (self._t_steady if part == 'steady'
+                                                else self._t0))
+
+        def rms(total: ExactSum, n: int) -> tuple[float, float]:
+            return _pair(np.sqrt(total.result() / n))
+
+        def per_second(total: ExactSum, seconds: float) -> tuple[float, float]:
+            variation = total.result()
+            return _pair(variation / seconds if seconds > 0 else variation)
+
+        errors, inputs = self._squares['all']
+        errors_steady, inputs_steady = self._squares[part]
+        return TrackingMetrics(
+            duration=duration,
+            transient=self.transient,
+            samples=self.samples,
+            rms_error=rms(errors, self.samples),
+            max_error=_pair(self._max['all'][0]),
+            rms_error_steady=rms(errors_steady, n_steady),
+            max_error_steady=_pair(self._max[part][0]),
+            rms_input=rms(inputs, self.samples),
+            max_input=_pair(self._max['all'][1]),
+            chattering=per_second(self._variation['all'], duration),
+            rms_input_steady=rms(inputs_steady, n_steady),
+            max_input_steady=_pair(self._max[part][1]),
+            chattering_steady=per_second(self._variation[part], steady_duration),
+        )
+
+
 def _pair(values: np.ndarray) -> tuple[float, float]:
     return float(values[0]), float(values[1])
 
@@ -66,38 +205,12 @@ def compute_metrics(t: np.ndarray, q: np.ndarray, q_d: np.ndarray, u: np.ndarray
                     transient: float = 1.0) -> TrackingMetrics:
     """Compute RMS/max error overall and after transient s, RMS/max input, chattering."""
     t = np.asarray(t, dtype=float)
-    q, q_d, u = (np.asarray(a, dtype=float).reshape(len(t), 2) for a in (q, q_d, u))
     if len(t) < 2:
         msg = f'need at least 2 samples for metrics, got {len(t)}'
         raise ValueError(msg)
-    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(q_d)) and np.all(np.isfinite(u))):
-        msg = 'metrics input contains non-finite values'
-        raise ValueError(msg)
-    err = q - q_d
-    steady = t >= t[0] + transient
-    if not np.any(steady):
-        steady = np.ones_like(t, dtype=bool)
-    duration = float(t[-1] - t[0])
-    steps = np.abs(np.diff(u, axis=0))
-    variation = steps.sum(axis=0)
-    steady_duration = float(t[-1] - t[steady][0])
-    steady_variation = steps[steady[1:] & steady[:-1]].sum(axis=0)
-    return TrackingMetrics(
-        duration=duration,
-        transient=float(transient),
-        samples=int(len(t)),
-        rms_error=_pair(np.sqrt(np.mean(err ** 2, axis=0))),
-        max_error=_pair(np.max(np.abs(err), axis=0)),
-        rms_error_steady=_pair(np.sqrt(np.mean(err[steady] ** 2, axis=0))),
-        max_error_steady=_pair(np.max(np.abs(err[steady]), axis=0)),
-        rms_input=_pair(np.sqrt(np.mean(u ** 2, axis=0))),
-        max_input=_pair(np.max(np.abs(u), axis=0)),
-        chattering=_pair(variation / duration if duration > 0 else variation),
-        rms_input_steady=_pair(np.sqrt(np.mean(u[steady] ** 2, axis=0))),
-        max_input_steady=_pair(np.max(np.abs(u[steady]), axis=0)),
-        chattering_steady=_pair(steady_variation / steady_duration if steady_duration > 0
-                                else steady_variation),
-    )
+    metrics = MetricsAccumulator(transient)
+    metrics.add(t, q, q_d, u)
+    return metrics.result()
 
 
 def reacquisition_time(t: np.ndarray, q: np.ndarray, q_d: np.ndarray, after: float,

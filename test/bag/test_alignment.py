@@ -50,7 +50,7 @@ MS = np.arange(11) * 1e-3
 
 def test_states_outside_the_reference_range_are_left_out(tmp_path):
     path = write_bag(tmp_path / 'b', np.arange(15) * 1e-3, MS + 0.002)
-    result = analyze(path, figures=False)
+    result = analyze(path, figures=False, samples=True)
     assert result.warnings == ['4 state samples outside the reference time range were left out']
     assert result.t[0] == 0.0 and len(result.t) == 10   # 11 inside, the last has no next input
     np.testing.assert_allclose(result.q[:, 0], MS[:10] + 0.002, atol=1e-12)
@@ -59,7 +59,7 @@ def test_states_outside_the_reference_range_are_left_out(tmp_path):
 
 def test_non_finite_states_are_left_out(tmp_path):
     path = write_bag(tmp_path / 'b', MS, MS, bad=(3, 7))
-    result = analyze(path, figures=False)
+    result = analyze(path, figures=False, samples=True)
     assert result.warnings == ['2 state samples with non-finite values were left out']
     assert len(result.t) == 8
 
@@ -67,22 +67,22 @@ def test_non_finite_states_are_left_out(tmp_path):
 def test_states_are_sorted_and_repeated_stamps_dropped(tmp_path):
     times = [0.0, 0.003, 0.001, 0.002, 0.002, 0.004]
     path = write_bag(tmp_path / 'b', times, MS)
-    result = analyze(path, figures=False)
+    result = analyze(path, figures=False, samples=True)
     np.testing.assert_allclose(result.t, [0.0, 0.001, 0.002, 0.003], atol=1e-12)
     np.testing.assert_allclose(result.q[:, 1], 2 * result.t, atol=1e-12)
 
 
 def test_the_reference_is_interpolated_between_its_samples(tmp_path):
     path = write_bag(tmp_path / 'b', MS, [0.0, 0.01])
-    assert analyze(path, figures=False).q_d.shape == (10, 2)
+    assert analyze(path, figures=False, samples=True).q_d.shape == (10, 2)
 
 
 def test_end_keeps_samples_up_to_it(tmp_path):
     path = write_bag(tmp_path / 'b', MS, MS)
-    result = analyze(path, figures=False, end=0.004)
+    result = analyze(path, figures=False, samples=True, end=0.004)
     assert len(result.t) == 5 and result.metrics['samples'] == 5
     with pytest.raises(BagError, match=r'fewer than 2 state samples before t = 0\.0005 s'):
-        analyze(path, figures=False, end=0.0005)
+        analyze(path, figures=False, samples=True, end=0.0005)
 
 
 @pytest.mark.parametrize('states,refs,kwargs,message', [
@@ -98,13 +98,13 @@ def test_end_keeps_samples_up_to_it(tmp_path):
 def test_what_cannot_be_aligned_is_one_bag_error(tmp_path, states, refs, kwargs, message):
     path = write_bag(tmp_path / 'b', states, refs, **kwargs)
     with pytest.raises(BagError) as error:
-        analyze(path, figures=False)
+        analyze(path, figures=False, samples=True)
     assert str(error.value) == f'{path}: {message}'
 
 
 def test_out_dir_defaults_next_to_the_bag(tmp_path):
     path = write_bag(tmp_path / 'run7', MS, MS)
-    assert analyze(path, figures=False).out_dir == tmp_path / 'run7_analysis'
+    assert analyze(path, figures=False, samples=True).out_dir == tmp_path / 'run7_analysis'
     mcap = next(path.glob('*.mcap'))
     assert analyze(mcap, figures=False).out_dir == path / (mcap.name.split('.')[0] + '_analysis')
 
@@ -152,7 +152,7 @@ STATES = [(t, (t, 2 * t), (1.0, -1.0)) for t in MS]
 
 def test_states_are_placed_at_their_header_stamps_not_at_receive_time(tmp_path):
     path = write_run(tmp_path / 'b', STATES, MS, receive_delay=0.5)
-    result = analyze(path, figures=False)
+    result = analyze(path, figures=False, samples=True)
     np.testing.assert_allclose(result.q[:, 0], result.t, atol=1e-12)
     assert result.warnings == [] and len(result.t) == 10
 
@@ -161,26 +161,27 @@ def test_a_repeated_stamp_keeps_the_first_message_received(tmp_path):
     # 80 states whose stamps run backwards in pairs: the second of each pair is ignored.
     stamps = np.repeat(np.arange(40)[::-1], 2) * 1e-3
     states = [(t, (1.0 if i % 2 == 0 else 2.0, 0.0), (0.0, 0.0)) for i, t in enumerate(stamps)]
-    result = analyze(write_run(tmp_path / 'b', states, np.arange(40) * 1e-3), figures=False)
+    result = analyze(write_run(tmp_path / 'b', states, np.arange(40) * 1e-3), figures=False,
+                     samples=True)
     assert len(result.t) == 39 and np.all(result.q[:, 0] == 1.0)
 
 
 def test_a_non_finite_input_leaves_out_only_its_sample(tmp_path):
     states = [(t, (t, 0.0), (np.nan if i == 4 else 1.0, 0.0)) for i, t in enumerate(MS)]
-    result = analyze(write_run(tmp_path / 'b', states, MS), figures=False)
+    result = analyze(write_run(tmp_path / 'b', states, MS), figures=False, samples=True)
     assert result.warnings == ['1 state samples with non-finite values were left out']
     assert len(result.t) == 9
 
 
 def test_three_states_are_enough(tmp_path):
-    result = analyze(write_run(tmp_path / 'b', STATES[:3], MS), figures=False)
+    result = analyze(write_run(tmp_path / 'b', STATES[:3], MS), figures=False, samples=True)
     assert result.metrics['samples'] == 2
 
 
 def test_joint_names_must_include_phi_and_ell(tmp_path):
     path = write_run(tmp_path / 'b', STATES, MS, names=('a', 'b'))
     with pytest.raises(BagError) as error:
-        analyze(path, figures=False)
+        analyze(path, figures=False, samples=True)
     assert str(error.value) == f"{path}: /joint_states names ['a', 'b'] lack phi or ell"
 
 
@@ -199,7 +200,7 @@ W = np.array([1.0, 2.0])
 ])
 def test_the_estimate_is_compared_only_over_its_span(tmp_path, estimates, truths, rms):
     path = write_run(tmp_path / 'b', STATES, MS, estimates=estimates, truths=truths)
-    result = analyze(path, figures=False)
+    result = analyze(path, figures=False, samples=True)
     if rms is None:
         assert result.disturbance is None
     else:
@@ -209,18 +210,18 @@ def test_the_estimate_is_compared_only_over_its_span(tmp_path, estimates, truths
 def test_result_fields_and_output_directory(tmp_path):
     path = write_bag(tmp_path / 'b', MS, MS)
     out = tmp_path / 'a' / 'b' / 'c'
-    result = analyze(path, out, figures=False, end=0.001)
+    result = analyze(path, out, figures=False, samples=True, end=0.001)
     assert result.metrics['samples'] == 2
     assert result.bag == path and result.closed is True and result.truncated is False
     assert result.out_dir == out and (out / 'metrics.json').is_file()
-    again = analyze(path, out, figures=False)
+    again = analyze(path, out, figures=False, samples=True)
     assert again.out_dir == out and again.metrics['samples'] == 10
 
 
 def test_end_includes_a_sample_on_its_tolerance(tmp_path):
     # end keeps t <= end + 1e-9: a sample exactly on that bound is kept.
     path = write_bag(tmp_path / 'b', MS, MS)
-    t = analyze(path, figures=False).t
+    t = analyze(path, figures=False, samples=True).t
     end = t[4] - 1e-9
     assert end + 1e-9 == t[4]
-    assert analyze(path, figures=False, end=end).metrics['samples'] == 5
+    assert analyze(path, figures=False, samples=True, end=end).metrics['samples'] == 5

@@ -29,7 +29,7 @@ PNG = b'\x89PNG\r\n\x1a\n'
 
 def test_analysis_of_a_full_run(full_run, tmp_path):
     path, _ = full_run
-    result = analyze(path, tmp_path / 'out')
+    result = analyze(path, tmp_path / 'out', samples=True)
     assert result.closed and result.out_dir == tmp_path / 'out'
     # The last state has no next effort: the input held after it is unknown.
     assert result.t.shape == (2999,) and result.t[0] == 0.0
@@ -74,7 +74,7 @@ def test_analysis_of_a_simulated_run_gives_the_simulators_metrics(name, tmp_path
     longer = simulate(name, 'disturbed', duration=2.001)
     counts = write_simulated_run(tmp_path / 'bag', longer)
     assert counts['/joint_states'] == 2002
-    result = analyze(tmp_path / 'bag', figures=False)
+    result = analyze(tmp_path / 'bag', figures=False, samples=True)
     assert result.warnings == []
     np.testing.assert_array_equal(result.q, run.x[:, [0, 2]])
     np.testing.assert_array_equal(result.u, run.u)
@@ -95,7 +95,7 @@ def test_analysis_of_a_simulated_run_gives_the_simulators_metrics(name, tmp_path
 def test_reference_is_interpolated_at_state_stamps(tmp_path):
     path = tmp_path / 'sparse'
     write_synthetic_run(path, 1.0, rate=1000.0, topics=('/joint_states', '/reference'))
-    result = analyze(path, figures=False)
+    result = analyze(path, figures=False, samples=True)
     assert result.out_dir == tmp_path / 'sparse_analysis'
     np.testing.assert_allclose(result.q_d[:, 0], np.pi + 0.3 * np.sin(result.t), atol=1e-9)
     assert result.disturbance is None and result.segments == []
@@ -139,7 +139,7 @@ def test_cli_usage_names_the_program(capsys):
 
 
 def test_summary_lines(full_run, tmp_path):
-    result = analyze(full_run[0], tmp_path / 's', figures=False)
+    result = analyze(full_run[0], tmp_path / 's', figures=False, samples=True)
     m = result.metrics
     lines = result.summary().splitlines()
     assert lines[0] == f'{result.bag}: 2999 samples over {m["duration"]:.3f} s'
@@ -181,7 +181,7 @@ def test_figures_show_the_documented_series(full_run, tmp_path, monkeypatch):
         return save(fig, path, **kwargs)
 
     monkeypatch.setattr(Figure, 'savefig', record)
-    result = analyze(full_run[0], tmp_path / 'f')
+    result = analyze(full_run[0], tmp_path / 'f', samples=True)
     assert sorted(drawn) == sorted(p.name for p in result.figures)
     t, q, q_d, u = result.t, result.q, result.q_d, result.u
 
@@ -217,7 +217,7 @@ def test_figures_show_the_documented_series(full_run, tmp_path, monkeypatch):
 def test_disturbance_estimate_against_truth_and_segments(full_run, tmp_path):
     # The synthetic estimate is 0.95 w until the switch at 2 s, so its RMS gap is 0.05 RMS(w)
     # over the first 2 s; after the switch the diagnostics carry no estimate.
-    result = analyze(full_run[0], tmp_path / 'd', figures=False)
+    result = analyze(full_run[0], tmp_path / 'd', figures=False, samples=True)
     t = np.arange(2000) * 1e-3
     w = np.column_stack([0.2 * np.sin(2 * t), 0.1 * np.cos(3 * t)])
     rms = 0.05 * np.sqrt(np.mean(w ** 2, axis=0))
@@ -236,7 +236,7 @@ def test_disturbance_estimate_against_truth_and_segments(full_run, tmp_path):
 def test_estimate_or_truth_alone_is_drawn_but_not_compared(topic, tmp_path):
     path = tmp_path / 'one'
     write_synthetic_run(path, 0.5, topics=('/joint_states', '/reference', topic))
-    result = analyze(path, tmp_path / 'out')
+    result = analyze(path, tmp_path / 'out', samples=True)
     assert result.disturbance is None
     assert 'disturbance.png' in [p.name for p in result.figures]
     json_out = json.loads((tmp_path / 'out' / 'metrics.json').read_text())
@@ -244,7 +244,7 @@ def test_estimate_or_truth_alone_is_drawn_but_not_compared(topic, tmp_path):
 
 
 def test_metrics_json_holds_the_analysis(full_run, tmp_path):
-    result = analyze(full_run[0], tmp_path / 'j', figures=False)
+    result = analyze(full_run[0], tmp_path / 'j', figures=False, samples=True)
     data = json.loads((tmp_path / 'j' / 'metrics.json').read_text())
     assert data == {
         'bag': str(full_run[0]), 'namespace': '/', 'closed': True, 'truncated': False,
@@ -261,5 +261,5 @@ def test_an_unwritable_output_is_one_bag_error(full_run, tmp_path):
     blocked = tmp_path / 'file'
     blocked.write_text('')
     with pytest.raises(BagError) as info:
-        analyze(full_run[0], blocked / 'out', figures=False)
+        analyze(full_run[0], blocked / 'out', figures=False, samples=True)
     assert str(info.value) == f'cannot write analysis to {blocked / "out"}: Not a directory'

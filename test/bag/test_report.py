@@ -18,7 +18,7 @@ import csv
 import json
 from pathlib import Path
 
-from debc_ros.bag.report import RunSummary, write_report
+from debc_ros.bag.report import RunSummary, Traces, write_report
 import numpy as np
 import pytest
 
@@ -242,7 +242,7 @@ def test_variant_runs_are_listed_with_their_scenario_and_not_judged(tmp_path):
 def _traces(seed: int, n: int = 200):
     rng = np.random.default_rng(seed)
     t = np.arange(n) * 1e-3
-    return t, rng.normal(size=(n, 2)), rng.normal(size=(n, 2))
+    return Traces.from_arrays(t, rng.normal(size=(n, 2)), rng.normal(size=(n, 2)))
 
 
 def test_overlay_figures_draw_every_run_that_did_not_fail(tmp_path):

@@ -78,9 +78,8 @@ class Reorder:
         self._stamps, self._values = stamps[n:], values[n:]
         if n == 0:
             return out, out_values
-        late = out < self._released
-        self.late += int(late.sum())
-        keep = np.concatenate(([out[0] > self._released], np.diff(out) > 0)) & ~late
+        self.late += int((out < self._released).sum())
+        keep = (out > self._released) & np.concatenate(([True], np.diff(out) > 0))
         out, out_values = out[keep], out_values[keep]
         if out.size:
             self._released = float(out[-1])

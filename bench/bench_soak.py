@@ -83,7 +83,7 @@ def measured(command: list[str]) -> dict:
 
 
 def plant_counters(bag: Path) -> list[tuple[float, dict[str, float]]]:
-    """The plant's status over the run, (receive time s, counters), read chunk by chunk."""
+    """Read the plant's status, (receive time s, counters), chunk by chunk."""
     from debc_ros.bag import open_bag
     from debc_ros.contract import PLANT_STATUS
     rows = []
@@ -100,8 +100,8 @@ def per_minute(status: list[tuple[float, dict[str, float]]], samples: list[dict]
     minutes = []
     for k in range(1, len(samples)):
         before, after = samples[k - 1], samples[k]
-        i, j = (int(np.searchsorted(times, s['time'], side='right')) - 1 for s in (before,
-                                                                                 after))
+        i, j = (int(np.searchsorted(times, s['time'], side='right')) - 1
+                for s in (before, after))
         row: dict = {'minute': k}
         if j >= 0:
             # Before the plant's first status every counter was 0.

@@ -35,10 +35,10 @@ from .whole_run import whole_run
 LONG = 30.0
 
 BAGS = {
-    'windowed': dict(topics=WINDOWED_TOPICS, window=10, switch_at=12.0),
-    'per_sample_split': dict(topics=ALL_TOPICS, switch_at=12.0, max_file_size=4_000_000),
-    'windowed_zstd_split': dict(topics=WINDOWED_TOPICS, window=50, switch_at=7.5,
-                                compression='chunk', max_file_duration=8.0),
+    'windowed': {'topics': WINDOWED_TOPICS, 'window': 10, 'switch_at': 12.0},
+    'per_sample_split': {'topics': ALL_TOPICS, 'switch_at': 12.0, 'max_file_size': 4_000_000},
+    'windowed_zstd_split': {'topics': WINDOWED_TOPICS, 'window': 50, 'switch_at': 7.5,
+                            'compression': 'chunk', 'max_file_duration': 8.0},
 }
 
 

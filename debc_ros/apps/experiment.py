@@ -298,7 +298,8 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
              controller_params: dict | None = None,
              switches: Sequence[tuple[float, str]] = (), paper_model: bool = True,
              outage: tuple[float, float] | None = None,
-             saturation: Saturation | None = None, preset: str | None = None) -> RunSummary:
+             saturation: Saturation | None = None, preset: str | None = None,
+             recorder_params: dict | None = None) -> RunSummary:
     """
     Run one controller on one case into ``out_dir`` and analyse its bag.
 
@@ -311,7 +312,8 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
     time at which tracking was re-acquired. saturation: the plant's and the law's current
     limits and the law's anti-windup switch; the default arm's end stops stay, and the offline
     repetition runs with the same limits. preset: the law's preset (``<law>.preset``) if not
-    its default; the run is marked with it and repeated offline with it.
+    its default; the run is marked with it and repeated offline with it. recorder_params add
+    the recorder's (``max_bag_size``, ``max_bag_duration``: a long run in split files).
 
     plant_params and controller_params add node parameters (``arm.alpha_m``,
     ``disturbance.phi.amplitudes``, ``debc.preset``, ...); with them the run is not the
@@ -340,7 +342,7 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
         if lockstep:
             recorder_args.append('--clock')
         recorder = _start('recorder', 'debc_ros.nodes.recorder', recorder_args,
-                          {'use_sim_time': lockstep}, out_dir)
+                          {'use_sim_time': lockstep, **(recorder_params or {})}, out_dir)
         procs.append(recorder)
         monitor.wait_for(lambda: monitor.node.count_subscribers(contract.JOINT_STATES) >= 2,
                          STARTUP_TIMEOUT, 'the recorder to subscribe', procs)
@@ -430,8 +432,11 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
     traces = None
     try:
         # The report shows the arm moving in the disturbed case, the paper's figures' case.
+        # Every sample is kept only for what needs them: the outage's re-acquisition and the
+        # saturation figures; otherwise the analysis streams in bounded memory.
         result = analyze(bag, out_dir / 'analysis', end=duration,
-                         animation=case == 'disturbed', samples=True)
+                         animation=case == 'disturbed',
+                         samples=saturation is not None or bool(outage))
         metrics, figures, segments = result.metrics, list(result.figures), result.segments
         traces = result.display.traces()
         if saturation is not None and len(result.t) > 1:
@@ -670,6 +675,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--plant-limits', action='store_true',
                         help="keep the plant's end stops and current limits (default: the "
                         "paper's unlimited model, as the offline simulator)")
+    parser.add_argument('--max-bag-size', type=int, default=0, metavar='BYTES',
+                        help='split the bag of a single run into files of this size (0: one '
+                        'file), as recorder --max-bag-size')
+    parser.add_argument('--max-bag-duration', type=float, default=0.0, metavar='S',
+                        help='split the bag of a single run every S s of receive time')
     args = parser.parse_args(argv)
     try:
         switches = _switches(args.switch)
@@ -682,6 +692,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error('--outage needs --realtime (lockstep waits for its controller)')
     if not args.duration > 0 or not args.rate > 0:
         parser.error('--duration and --rate must be > 0')
+    if args.max_bag_size < 0 or args.max_bag_duration < 0:
+        parser.error('--max-bag-size and --max-bag-duration must be >= 0')
     mode = 'realtime' if args.realtime else 'lockstep'
     try:
         if args.compare:
@@ -699,7 +711,9 @@ def main(argv: list[str] | None = None) -> int:
         try:
             run = run_case(args.controller, args.case, out, monitor, Progress(), mode,
                            args.duration, args.rate, switches=switches,
-                           paper_model=not args.plant_limits, outage=outage)
+                           paper_model=not args.plant_limits, outage=outage,
+                           recorder_params={'max_bag_size': args.max_bag_size,
+                                            'max_bag_duration': args.max_bag_duration})
         finally:
             monitor.close()
         report = write_report(out.parent, [run], 'debc_ros experiment',

@@ -317,13 +317,22 @@ def _qos_list(value: Any) -> tuple[dict[str, Any], ...]:
 class Bag:
     """An opened bag: every storage file scanned once, messages kept as raw CDR."""
 
-    def __init__(self, path: Path | str) -> None:
+    def __init__(self, path: Path | str, *, whole: bool = False) -> None:
+        """
+        Open a bag, reading every file once.
+
+        ``whole`` keeps every message in memory (for :meth:`decode` and :meth:`messages`);
+        otherwise only definitions and counts are kept and :meth:`stream` reads the files
+        again chunk by chunk.
+        """
         self.path, self.files, self.metadata = _locate(Path(path))
         self._strict = self.metadata is not None
         self._scans: list[ScanResult] | None = None
-        # Opening reads every file once, chunk by chunk, keeping definitions and counts only.
         if self._strict and self.metadata.get('storage_identifier') == 'sqlite3':
             self._scans = scan_sqlite(self.path)
+        elif whole:
+            self._scans = [scan(f, strict=self._strict) for f in self.files]
+        if self._scans is not None:
             found = [(r, _counts(r.channel_id)) for r in self._scans]
         else:
             found = []
@@ -633,9 +642,9 @@ def _run_namespace(path: Path, topics: list[str], wanted: str | None) -> str:
     return wanted
 
 
-def open_bag(path: Path | str) -> Bag:
+def open_bag(path: Path | str, *, whole: bool = False) -> Bag:
     """Open a bag directory, a metadata.yaml or a lone ``.mcap``; raises BagError."""
-    return Bag(path)
+    return Bag(path, whole=whole)
 
 
 def read_run(path: Path | str | Bag, required: Sequence[str] = ('/joint_states',),
@@ -648,7 +657,7 @@ def read_run(path: Path | str | Bag, required: Sequence[str] = ('/joint_states',
     (loops in namespaces); None takes the only one. ``path`` may be a bag already opened, so
     that the runs of several namespaces are read from one scan.
     """
-    bag = path if isinstance(path, Bag) else open_bag(path)
+    bag = path if isinstance(path, Bag) else open_bag(path, whole=True)
     if bag.message_count == 0:
         raise _bag_error(bag.path, 'bag has no messages')
     run = RunData(bag.path, tuple(bag.files), bag.closed, bag.truncated, bag.topics,

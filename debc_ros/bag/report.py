@@ -30,6 +30,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from debc_ros.core.markdown import table
 from debc_ros.core.reproduction import CLAIMS, judge
 import numpy as np
 
@@ -194,8 +195,7 @@ def write_report(out_dir: Path, runs: list[RunSummary], title: str,
     lines += ['', 'Steady state after the first second; "var" is the input\'s total variation '
               'per second. "offline" repeats the run in the offline simulator with the same '
               'gains, rate and delay semantics.', '']
-    lines.append('| controller | case | source | ' + ' | '.join(HEADINGS) + ' |')
-    lines.append('|---|---|---|' + '---|' * len(HEADINGS))
+    rows = []
     for r in runs:
         for source, m in (('ROS', r.metrics), ('offline', r.offline)):
             if source == 'offline' and m is None and not r.offline_note:
@@ -205,19 +205,19 @@ def write_report(out_dir: Path, runs: list[RunSummary], title: str,
                 cells = [f'failed: {why}'] + [''] * (len(HEADINGS) - 1)
             else:
                 cells = [_fmt(k, m[k]) for k in TABLE_KEYS]
-            lines.append(f'| {r.title} | {r.case} | {source} | ' + ' | '.join(cells) + ' |')
-    lines += ['', '## Claims of section 5', '', '| claim | verdict | why |', '|---|---|---|']
-    for v in verdicts:
-        lines.append(f'| ({v.claim}) {CLAIMS[v.claim]} | {v.text} | {v.reason} |')
+            rows.append([r.title, r.case, source, *cells])
+    lines += table(('controller', 'case', 'source', *HEADINGS), rows)
+    lines += ['', '## Claims of section 5', '']
+    lines += table(('claim', 'verdict', 'why'),
+                   ([f'({v.claim}) {CLAIMS[v.claim]}', v.text, v.reason] for v in verdicts))
     preset_verdicts = {}
     for preset in dict.fromkeys(r.preset for r in runs if r.preset):
         mixed = {**results, **{(r.controller, r.case): r.metrics for r in runs
                                if r.preset == preset and not r.variant}}
         preset_verdicts[preset] = judge(mixed)
-        lines += ['', f'With the {preset} presets (a law without one keeps its default):', '',
-                  '| claim | verdict | why |', '|---|---|---|']
-        for v in preset_verdicts[preset]:
-            lines.append(f'| ({v.claim}) | {v.text} | {v.reason} |')
+        lines += ['', f'With the {preset} presets (a law without one keeps its default):', '']
+        lines += table(('claim', 'verdict', 'why'),
+                       ([f'({v.claim})', v.text, v.reason] for v in preset_verdicts[preset]))
     lines += ['', 'docs/reproduction.md repeats these verdicts at lower sample rates with the '
               'offline simulator.', '']
     overlays = overlay_figures(out_dir, runs)

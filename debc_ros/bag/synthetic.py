@@ -247,7 +247,7 @@ def copy_to_sqlite3(source: Path | str, target: Path | str) -> None:
     from rosbags.rosbag2 import StoragePlugin, Writer as Rosbag2Writer
 
     from .reader import open_bag
-    bag = open_bag(source)
+    bag = open_bag(source, whole=True)
     store = get_typestore(Stores.ROS2_JAZZY)
     with Rosbag2Writer(target, version=8, storage_plugin=StoragePlugin.SQLITE3) as writer:
         conns = {name: writer.add_connection(name, info.msgtype, typestore=store)

@@ -35,6 +35,7 @@ from debc_ros.core import tuning
 from debc_ros.core.batch import simulate_batch
 from debc_ros.core.controllers import fair_compared, REGISTRY
 from debc_ros.core.controllers.fair import fair_result
+from debc_ros.core.markdown import table
 from debc_ros.core.reproduction import (CASES, CLAIMS, condition_name, judge, reason_lines,
                                         summarize)
 from debc_ros.core.simulator import simulate
@@ -144,10 +145,9 @@ def markdown(report: dict[str, Any]) -> str:
              f"{report['test_plants']} held-out arms on which the claim holds (today / fair).",
              '', 'Laws compared: ' + ', '.join(report['gains']) + '; left out: '
              + ('; '.join(f'{n} ({why})' for n, why in report['skipped'].items()) or 'none')
-             + '.', '', '| claim | ' + ' | '.join(f"paper's arm, {c}" for c in conds) + ' | '
-             + ' | '.join(f'held-out arms, {c}' for c in conds) + ' |',
-             '|---|' + '---|' * (2 * len(conds))]
+             + '.', '']
     held = {(c, v['claim']): v['holds'] for c, vs in report['verdicts'].items() for v in vs}
+    rows = []
     for claim, text in CLAIMS.items():
         cells = []
         for c in conds:
@@ -156,43 +156,42 @@ def markdown(report: dict[str, Any]) -> str:
         for c in conds:
             cells.append(' / '.join(_pct(report['held_out_shares'][f'{p}, {c}'][claim])
                                     for p in PRESETS))
-        lines.append(f'| ({claim}) {text} | ' + ' | '.join(cells) + ' |')
-    lines += ['', '| claim | today | fair |', '|---|---|---|']
-    for claim in CLAIMS:
-        lines.append(f'| ({claim}) | {report["summary"]["today"][claim]} | '
-                     f'{report["summary"]["fair"][claim]} |')
-    lines += ['', "### The paper's arm", '',
-              '| preset | condition | controller | case | RMS e_phi (rad) | RMS e_ell (m) | '
-              'RMS u1 (A) | RMS u2 (A) | var u1 (A/s) | var u2 (A/s) |',
-              '|---|---|---|---|---|---|---|---|---|---|']
+        rows.append([f'({claim}) {text}', *cells])
+    lines += table(('claim', *(f"paper's arm, {c}" for c in conds),
+                    *(f'held-out arms, {c}' for c in conds)), rows)
+    lines += ['']
+    lines += table(('claim', 'today', 'fair'),
+                   ([f'({claim})', report['summary']['today'][claim],
+                     report['summary']['fair'][claim]] for claim in CLAIMS))
+    lines += ['', "### The paper's arm", '']
+    rows = []
     for row in report['table']:
         m = row['metrics']
-        head = f"| {row['preset']} | {row['condition']} | {row['controller']} | {row['case']} |"
+        head = [row['preset'], row['condition'], row['controller'], row['case']]
         if m is None:
-            lines.append(f'{head} failed: {row["failure"]} ||||||')
+            rows.append([*head, f'failed: {row["failure"]}'])
             continue
-        lines.append(f"{head} {m['rms_error_steady_phi']:.4f} | {m['rms_error_steady_ell']:.4f}"
-                     f" | {m['rms_input_steady_phi']:.1f} | {m['rms_input_steady_ell']:.1f} | "
-                     f"{m['chattering_steady_phi']:.0f} | {m['chattering_steady_ell']:.0f} |")
+        rows.append([*head, f"{m['rms_error_steady_phi']:.4f}", f"{m['rms_error_steady_ell']:.4f}",
+                     f"{m['rms_input_steady_phi']:.1f}", f"{m['rms_input_steady_ell']:.1f}",
+                     f"{m['chattering_steady_phi']:.0f}", f"{m['chattering_steady_ell']:.0f}"])
+    lines += table(('preset', 'condition', 'controller', 'case', 'RMS e_phi (rad)',
+                    'RMS e_ell (m)', 'RMS u1 (A)', 'RMS u2 (A)', 'var u1 (A/s)',
+                    'var u2 (A/s)'), rows)
     lines += ['', '### Held-out arms', '',
               f"{report['test_plants']} arms drawn uniformly from ModelBounds (seed "
               f"{report['test_seed']}, the tune's test set). Median [2.5 %, 97.5 %] over the "
               'runs that did not fail; success: no failure and steady RMS error at most '
-              '0.05 rad / 0.02 m.', '',
-              '| preset | condition | controller | case | success | failed | RMS e_phi (rad) | '
-              'RMS e_ell (m) | RMS u1 (A) | RMS u2 (A) | var u1 (A/s) | var u2 (A/s) |',
-              '|---|---|---|---|---|---|---|---|---|---|---|---|']
-    for row in report['held_out']:
-        m = row['metrics']
-        lines.append(
-            f"| {row['preset']} | {row['condition']} | {row['controller']} | {row['case']} | "
-            f"{_pct(row['success_rate'])} | {row['failures']} | "
-            f"{_interval(m['rms_error_steady_phi'], 4)} | "
-            f"{_interval(m['rms_error_steady_ell'], 4)} | "
-            f"{_interval(m['rms_input_steady_phi'], 0)} | "
-            f"{_interval(m['rms_input_steady_ell'], 0)} | "
-            f"{_interval(m['chattering_steady_phi'], 0)} | "
-            f"{_interval(m['chattering_steady_ell'], 0)} |")
+              '0.05 rad / 0.02 m.', '']
+    lines += table(
+        ('preset', 'condition', 'controller', 'case', 'success', 'failed', 'RMS e_phi (rad)',
+         'RMS e_ell (m)', 'RMS u1 (A)', 'RMS u2 (A)', 'var u1 (A/s)', 'var u2 (A/s)'),
+        ([row['preset'], row['condition'], row['controller'], row['case'],
+          _pct(row['success_rate']), row['failures'],
+          *(_interval(row['metrics'][key], digits) for key, digits in (
+              ('rms_error_steady_phi', 4), ('rms_error_steady_ell', 4),
+              ('rms_input_steady_phi', 0), ('rms_input_steady_ell', 0),
+              ('chattering_steady_phi', 0), ('chattering_steady_ell', 0)))]
+         for row in report['held_out']))
     lines += ['', "Why, per preset and condition (paper's arm):", '']
     lines += reason_lines(report['verdicts'])
     return '\n'.join(lines) + '\n'

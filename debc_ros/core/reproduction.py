@@ -27,6 +27,7 @@ import json
 import sys
 from typing import Mapping
 
+from debc_ros.core.markdown import table
 from debc_ros.core.simulator import simulate
 
 # Thresholds of the verdicts, stated once. Errors in rad (phi) and m (ell).
@@ -185,24 +186,23 @@ def run(duration: float = 5.0, conditions=CONDITIONS) -> dict:
 
 def markdown(report: dict) -> str:
     """Render the reproduction as the tables of docs/reproduction.md."""
-    lines = ['| condition | controller | case | RMS e_phi (rad) | RMS e_ell (m) | '
-             'max e_phi | max e_ell | RMS u1 (A) | RMS u2 (A) | var u1 (A/s) | var u2 (A/s) |',
-             '|---|---|---|---|---|---|---|---|---|---|---|']
+    rows = []
     for row in report['table']:
         m = row['metrics']
+        head = [row['condition'], row['controller'], row['case']]
         if m is None:
-            lines.append(f"| {row['condition']} | {row['controller']} | {row['case']} | "
-                         f"failed: {row['failure']} |||||||| ")
+            rows.append([*head, f"failed: {row['failure']}"])
             continue
-        lines.append(
-            f"| {row['condition']} | {row['controller']} | {row['case']} | "
-            f"{m['rms_error_steady_phi']:.4f} | {m['rms_error_steady_ell']:.4f} | "
-            f"{m['max_error_steady_phi']:.4f} | {m['max_error_steady_ell']:.4f} | "
-            f"{m['rms_input_steady_phi']:.1f} | {m['rms_input_steady_ell']:.1f} | "
-            f"{m['chattering_steady_phi']:.0f} | {m['chattering_steady_ell']:.0f} |")
-    lines += ['', '| claim | verdict |', '|---|---|']
-    for claim, text in CLAIMS.items():
-        lines.append(f'| ({claim}) {text} | {report["summary"][claim]} |')
+        rows.append([*head, f"{m['rms_error_steady_phi']:.4f}", f"{m['rms_error_steady_ell']:.4f}",
+                     f"{m['max_error_steady_phi']:.4f}", f"{m['max_error_steady_ell']:.4f}",
+                     f"{m['rms_input_steady_phi']:.1f}", f"{m['rms_input_steady_ell']:.1f}",
+                     f"{m['chattering_steady_phi']:.0f}", f"{m['chattering_steady_ell']:.0f}"])
+    lines = table(('condition', 'controller', 'case', 'RMS e_phi (rad)', 'RMS e_ell (m)',
+                   'max e_phi', 'max e_ell', 'RMS u1 (A)', 'RMS u2 (A)', 'var u1 (A/s)',
+                   'var u2 (A/s)'), rows)
+    lines += ['']
+    lines += table(('claim', 'verdict'), ([f'({claim}) {text}', report['summary'][claim]]
+                                          for claim, text in CLAIMS.items()))
     lines += ['', 'Why, per condition:', '']
     lines += reason_lines(report['verdicts'])
     return '\n'.join(lines) + '\n'

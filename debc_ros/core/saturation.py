@@ -30,6 +30,7 @@ import sys
 from typing import Any
 
 from debc_ros.core.controllers import REGISTRY
+from debc_ros.core.markdown import table
 from debc_ros.core.model import DEFAULT_EFFORT_LIMITS, PlantLimits, UNLIMITED
 from debc_ros.core.reproduction import TRACKS_WELL
 from debc_ros.core.simulator import SimResult, simulate
@@ -134,10 +135,7 @@ def _fmt(pair, digits: int) -> str:
 
 def markdown(report: dict[str, Any]) -> str:
     """Render the comparison as a markdown table."""
-    lines = ['| controller | effort limits (A) | anti-windup | steady RMS e (rad / m) | '
-             'max e (rad / m) | peak abs u (A) | time saturated (s) | recovery (s) | '
-             'estimates |',
-             '|---|---|---|---|---|---|---|---|---|']
+    rows = []
     for row in report['rows']:
         limits = 'none' if row['effort_limits'] is None else \
             f"{row['effort_limits'][0]:g} / {row['effort_limits'][1]:g}"
@@ -153,10 +151,12 @@ def markdown(report: dict[str, Any]) -> str:
                           if k.startswith('w_hat')]
                          + [f'final {k} {v:.3f}' for k, v in row['final_diagnostics'].items()
                             if k in ('alpha_m_hat', 'k_m_hat')])
-        lines.append(f"| {row['controller']} | {limits} | {aw} | "
-                     f"{_fmt(row['rms_error_steady'], 4)} | {_fmt(row['max_error'], 3)} | "
-                     f"{_fmt(row['peak_input'], 0)} | {_fmt(row['time_saturated'], 3)} | "
-                     f'{recovery} | {diag or "-"} |')
+        rows.append([row['controller'], limits, aw, _fmt(row['rms_error_steady'], 4),
+                     _fmt(row['max_error'], 3), _fmt(row['peak_input'], 0),
+                     _fmt(row['time_saturated'], 3), recovery, diag or '-'])
+    lines = table(('controller', 'effort limits (A)', 'anti-windup', 'steady RMS e (rad / m)',
+                   'max e (rad / m)', 'peak abs u (A)', 'time saturated (s)', 'recovery (s)',
+                   'estimates'), rows)
     return '\n'.join(lines) + '\n'
 
 

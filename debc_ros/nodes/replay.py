@@ -103,7 +103,7 @@ class Player(SetupNode):
         self.params.install()
         options = self.options
         remap = _remaps(options['remap'])
-        bag = self.bag = open_bag(options['bag'])
+        bag = self.bag = open_bag(options['bag'], whole=True)
         topics = options['topics'] or None
         chosen = [t for t in bag.topics if topics is None or t in topics]
         if topics is not None:

@@ -23,6 +23,7 @@ from typing import Any
 from debc_ros.apps.cli import Progress
 from debc_ros.core.batch import COEFFICIENTS, simulate_batch
 from debc_ros.core.disturbance import CASES
+from debc_ros.core.markdown import table
 import numpy as np
 
 from .spec import DRAWN, INTEGER_FIELDS, STEADY_ERRORS, SweepSpec, TABLE_METRICS
@@ -179,9 +180,8 @@ def write_report(spec: SweepSpec, frame, summary: dict, output: Path) -> Path:
                                                           for k, v in spec.success.items()),
               f'- engine: {summary["engine"]}, {t["workers"]} workers; {t["wall_s"]:.1f} s '
               f'wall ({t["startup_s"]:.1f} s start-up), {t["run_steps"] / 1e6:.1f} M run-steps',
-              '', '| controller | runs | failed | success | '
-              + ' | '.join(f'{m} median [95 %]' for m in TABLE_METRICS) + ' |',
-              '|---|---|---|---|' + '---|' * len(TABLE_METRICS)]
+              '']
+    rows = []
     for label, s in summary['controllers'].items():
         cells = []
         for m in TABLE_METRICS:
@@ -189,8 +189,9 @@ def write_report(spec: SweepSpec, frame, summary: dict, output: Path) -> Path:
             cells.append('-' if st['median'] is None else
                          f'{st["median"]:.4g} [{st["p2.5"]:.4g}, {st["p97.5"]:.4g}]')
         rate = '-' if s['success_rate'] is None else f'{s["success_rate"]:.1%}'
-        lines.append(f'| {label} | {s["runs"]} | {s["failed"]} | {rate} | '
-                     + ' | '.join(cells) + ' |')
+        rows.append([label, s['runs'], s['failed'], rate, *cells])
+    lines += table(('controller', 'runs', 'failed', 'success',
+                    *(f'{m} median [95 %]' for m in TABLE_METRICS)), rows)
     lines += ['', 'Medians and 2.5-97.5 % intervals over the runs that did not fail. Every row '
               'of results.parquet re-runs with debc_ros.core.simulator.simulate and the '
               "row's settings (docs/sweep.md).", '']
@@ -198,13 +199,13 @@ def write_report(spec: SweepSpec, frame, summary: dict, output: Path) -> Path:
         lines += [f'![{caption}]({name})', '']
     verify = summary.get('verify_ros')
     if verify:
-        lines += ['## ROS lockstep replay', '', verify['note'], '',
-                  '| controller | sample | ROS vs batch, max relative difference | status |',
-                  '|---|---|---|---|']
-        for v in verify['points']:
-            diff = '-' if v['max_relative_difference'] is None else \
-                f'{v["max_relative_difference"]:.2e}'
-            lines.append(f'| {v["controller"]} | {v["sample"]} | {diff} | {v["status"]} |')
+        lines += ['## ROS lockstep replay', '', verify['note'], '']
+        lines += table(('controller', 'sample', 'ROS vs batch, max relative difference',
+                        'status'),
+                       ([v['controller'], v['sample'],
+                         '-' if v['max_relative_difference'] is None else
+                         f'{v["max_relative_difference"]:.2e}', v['status']]
+                        for v in verify['points']))
         lines.append('')
     path = output / 'report.md'
     path.write_text('\n'.join(lines))

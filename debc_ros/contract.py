@@ -49,7 +49,8 @@ __all__ = ['CLOCK', 'COMMANDS', 'CONTROLLER_STATUS', 'CONTROLLER_STATUS_LABELS',
            'PAPER_PLANT', 'parse_labels', 'parse_window', 'PLANT_STATUS', 'PLANT_STATUS_LABELS',
            'PlantState', 'PUBLISHED_BY', 'RECORDER_LAG', 'RECORDER_STATUS', 'REFERENCE',
            'REFERENCE_LABELS', 'relative', 'ROBOT_DESCRIPTION', 'RUN_TOPICS', 'SAMPLE_DIM',
-           'TELEMETRY', 'TIME', 'TRACKING', 'TRACKING_LABELS', 'TYPES', 'window_dims']
+           'sample_time', 'TELEMETRY', 'TIME', 'TRACKING', 'TRACKING_LABELS', 'TYPES',
+           'window_dims']
 
 JOINT_NAMES = ('phi', 'ell')
 
@@ -263,3 +264,14 @@ def parse_window(dims: Sequence[tuple[str, int, int]], data_offset: int,
         msg = f'window carries {values.size} values for {n} x {m}'
         raise LayoutError(msg)
     return names, values.reshape(n, m)
+
+
+def sample_time(stamp_ns: int, period_ns: int, period: float) -> float:
+    """
+    Float seconds of a stamp, computed as k * period on the sample grid.
+
+    The offline simulator's sample k is at ``k * period``; computing the time the same way here
+    makes lockstep runs equal to it to the last bit. Off the grid, plain stamp seconds.
+    """
+    k, rest = divmod(stamp_ns, period_ns)
+    return k * period if rest == 0 else stamp_ns / 1_000_000_000

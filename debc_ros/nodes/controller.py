@@ -15,57 +15,44 @@
 """
 ``/controller``: the registered tracking laws of the core behind one runtime switch.
 
-Every sample pairs a state x_k (``/joint_states``) with the reference for the same plant time
-(``/reference`` windows, rows keyed by plant time t) and publishes u_k = law.update(t_k, x_k,
-ref(t_k)) as soon as both are there: the law runs when the state arrives (the reference is sent
-ahead), so the command is out a law evaluation after the state, not at a timer tick.
-
-* ``lockstep``: plant time is the state's stamp, exactly ``simulate(delay_steps=0)``, whatever
-  the load. A state whose stamp is not newer than the last one used (the plant re-sending x_0)
-  is ignored, so there is one command per plant step.
-* ``realtime``: plant time is the stamp minus the plant's ``origin`` (``/plant_simulator/status``;
-  0 while the plant waits for its first command). The plant latches the command at its next
-  tick: one sample of delay, ``simulate(delay_steps=1)``. Every state is answered, in order,
-  except one whose command the plant no longer waits for (the plant's ``latch_delay`` after
-  the next grid instant has passed): the law does not run for it and it is counted as
-  withheld. A state that is not newer in plant time than
-  the last one used is counted stale and not answered; a 1 s wall-clock timer only notices that
-  states stopped coming.
+The sample rules (which state is answered with which reference, when a command is withheld,
+resent or stale) are those of :mod:`debc_ros.nodes.controller_loop`, a plain class; this node
+converts messages, publishes what the loop returns and reports it. The law runs when the state
+arrives (the reference is sent ahead), so the command is out a law evaluation after the state,
+not at a timer tick: lockstep is exactly ``simulate(delay_steps=0)``, realtime (the plant
+latches the command at its next tick) ``simulate(delay_steps=1)``.
 
 No command is published before both a state and a reference have arrived. ``controller_type``
-switches the law at the next sample: the new law is built from its current gain parameters and
-started with ``reset(t, x, ref, u_prev=last command)``, which makes the switch bumpless for laws
-whose internal state can absorb it (debc). Gains of the active law change at the next sample with
-``set_gains``; a change is refused, with the reason, if the law cannot be built with it. At the
-first sample, at every switch and after every gain change the core's sampled-data check runs for
-the configured rate and delay (0 in lockstep, 1 in realtime) and warns if the loop is unstable.
-Diagnostics and loop statistics of every sample travel in windows on ``/controller/telemetry``.
+switches the law at the next sample, bumpless for laws whose internal state can absorb it
+(debc). Gains of the active law change at the next sample with ``set_gains``; a change is
+refused, with the reason, if the law cannot be built with it. At the first sample, at every
+switch and after every gain change the core's sampled-data check runs for the configured rate
+and delay (0 in lockstep, 1 in realtime) and warns if the loop is unstable. Diagnostics and loop
+statistics of every sample travel in windows on ``/controller/telemetry``; a 1 s wall-clock
+timer only notices that states stopped coming.
 """
 
 from __future__ import annotations
 
-import bisect
-from collections import deque
 import math
 import threading
 import time
-from typing import NamedTuple
 
 from debc_ros.contract import (COMMANDS, CONTROLLER_STATUS, CONTROLLER_STATUS_LABELS,
                                JOINT_NAMES, JOINT_STATES, LOOP_STATS_LABELS, MARKERS,
                                ORIGIN_SOURCES, PLANT_STATUS, PlantState, REFERENCE, relative,
-                               TELEMETRY, TIME, TRACKING, TRACKING_LABELS)
+                               sample_time, TELEMETRY, TIME, TRACKING, TRACKING_LABELS)
 from debc_ros.core.controllers import Controller, DEFAULT_LAW, make_controller, REGISTRY
 from debc_ros.core.description import BASE_FRAME
 from debc_ros.core.model import DEFAULT_EFFORT_LIMITS, PlantLimits
 from debc_ros.core.params import ParameterError, ParamSpec
 from debc_ros.core.reference import ReferenceSample
+from debc_ros.nodes.controller_loop import ControllerLoop, LOST_AFTER, NonFinite, RESEND, Sample
 from debc_ros.nodes.conversions import (command_cdr, DEPTH, fill_stamped, LATCHED, reference_rows,
-                                        sample_time, seconds_to_ns, stamped_array_msg,
-                                        stamped_from_msg, state_from_cdr, Window)
+                                        seconds_to_ns, stamped_array_msg, stamped_from_msg,
+                                        state_from_cdr, Window)
 from debc_ros.nodes.diagnostics import DiagnosticsPublisher
 from debc_ros.nodes.display import ArmMarkers
-from debc_ros.nodes.plant_loop import RESET_GRACE
 from debc_ros.nodes.runtime import run, SetupNode, wall_clock
 from debc_ros.nodes.schema import (describe, LOOP_PARAMETERS, NodeParameters, parameter_file,
                                    usage)
@@ -112,25 +99,10 @@ SILENT_AFTER = 1.0
 # /diagnostics warns when more than this share of the samples of the last report period
 # overran (a period over OVERRUN_FACTOR nominal periods).
 OVERRUN_WARN_SHARE = 0.01
-# At most this many future references are buffered for matching by stamp.
-REFERENCE_BUFFER = 100_000
-# Lockstep: a state the plant still re-sends this long (s, wall clock) after its command went
-# out did not get the command.
-LOST_AFTER = 1.0
 # Lockstep: warn when a state has waited this long (s, wall clock) for its reference.
 STARVED_AFTER = 1.0
 # Realtime: states queued for answering after a stall (the plant catches up as many periods).
 REALTIME_STATE_DEPTH = 100
-
-
-class StateSample(NamedTuple):
-    """A state waiting to be answered."""
-
-    t_ns: int           # plant time of the state
-    x: tuple[float, float, float, float]
-    received: float     # time.perf_counter() at arrival
-    arrival: float      # realtime: s of wall clock from the state's stamp to its arrival
-    stamp: int          # header stamp (ns)
 
 
 def preset_spec(name: str) -> ParamSpec:
@@ -214,25 +186,12 @@ class ControllerNode(SetupNode):
         self.params.add_listener(self._on_change)
         self.params.install()
 
-        self.law: Controller | None = None
-        self._switch = True
+        # The sample rules; times are time.perf_counter() s and system time ns.
+        self.loop = ControllerLoop(self.period_ns, self.lockstep,
+                                   lambda: self._build(self.params['controller_type']))
         self._check_due = True
-        self._last_u = None
-        self._last_stamp = -1          # plant time (ns) of the last state answered
-        self._state: StateSample | None = None
-        self._first_stamp = 0          # realtime: stamp of the first state answered
-        self._references = deque(maxlen=REFERENCE_BUFFER)  # (plant time ns, sample), increasing
-        self._older = None  # newest reference dropped from the buffer as too old
-        self._tolerance_ns = self.period_ns // 4
-        self._counts = {'overruns': 0, 'stale_states': 0, 'skipped': 0, 'nonfinite': 0,
-                        'withheld': 0, 'resent': 0}
-        # Lockstep: the last command's bytes and when it went out (perf_counter s).
-        self._sent: tuple[bytes, float] | None = None
-        # Realtime: ns after a grid instant until which the plant waits for that period's
-        # command (its status' latch_delay); None: not known, every command is sent.
-        self._latch_delay_ns: int | None = None
+        self._sent: bytes | None = None   # lockstep: the last command's bytes
         self._last_tick = None
-        self._origin_ns = 0 if self.lockstep else None
 
         self._cmd_pub = self.create_publisher(Float64MultiArray, relative(COMMANDS), DEPTH)
         # The origin of plant time as this controller uses it, kept for nodes that join late:
@@ -240,7 +199,6 @@ class ControllerNode(SetupNode):
         self._status_pub = self.create_publisher(Float64MultiArray, relative(CONTROLLER_STATUS),
                                                  LATCHED)
         self._status_msg = stamped_array_msg(CONTROLLER_STATUS_LABELS)
-        self._published_origin = None
         self._telemetry_pub = self.create_publisher(Float64MultiArray, relative(TELEMETRY),
                                                     DEPTH)
         # Display: on the sample grid, every display_every-th instant of plant time.
@@ -260,12 +218,9 @@ class ControllerNode(SetupNode):
         self.create_subscription(Float64MultiArray, relative(REFERENCE), self._on_reference, DEPTH)
         self.wall = wall_clock()
         self._check = None             # the last sampled-data check result
-        self._samples = 0
         self._reported = (0, 0)        # (samples, overruns) at the last diagnostics report
         self._diagnostics = DiagnosticsPublisher(self, 'law', 'debc_ros/controller',
                                                  self._diagnostic_status)
-        self._resets = None            # the plant's reset count, from its status
-        self._answer_after = float('-inf')   # perf_counter s
         self.create_subscription(Float64MultiArray, relative(PLANT_STATUS), self._on_status,
                                  10)
         if self.lockstep:
@@ -302,7 +257,7 @@ class ControllerNode(SetupNode):
             self.get_logger().info(f'effort limits: {changes["effort_limits"] or "none"} A')
         active = self.params['controller_type']
         if 'controller_type' in changes and (self.law is None or self.law.name != active):
-            self._switch = True
+            self.loop.switch_due = True
             self.get_logger().info(f'switching to {active} at the next sample')
         elif self.law is not None:
             prefix = f'{self.law.name}.'
@@ -312,6 +267,10 @@ class ControllerNode(SetupNode):
                 self._check_due = True
                 self.get_logger().info(f'{self.law.name} gains changed: {gains}')
 
+    @property
+    def law(self) -> Controller | None:
+        return self.loop.law
+
     # Inputs.
 
     def _on_status(self, msg: Float64MultiArray) -> None:
@@ -320,42 +279,22 @@ class ControllerNode(SetupNode):
             status = stamped_from_msg(msg).as_dict()
         except ValueError:
             return
-        resets = int(status.get('resets', 0))
-        if self._resets is not None and resets > self._resets:
-            # Counted, so a status sent before the reset and arriving late changes nothing.
-            self._last_stamp = -1
-            self._last_u = None         # a fresh start, not a bumpless one
+        before = self.loop.origin()[0]
+        if self.loop.on_status(int(status.get('resets', 0)), status.get('latch_delay', math.nan),
+                               status.get('origin', math.nan),
+                               status.get('state') == PlantState.WAITING, time.perf_counter()):
             self._sent = None
-            # The plant discards commands for RESET_GRACE s: answer x_0 after that.
-            self._answer_after = time.perf_counter() + RESET_GRACE
-            self._switch = self.law is not None
-            self._state = None
             self.get_logger().info('the plant was reset: the law restarts at plant time 0')
-        self._resets = resets
-        if self.lockstep:
-            return
-        latch = status.get('latch_delay', math.nan)
-        self._latch_delay_ns = round(latch * 1e9) if math.isfinite(latch) else None
-        origin = status.get('origin', math.nan)
-        waiting = status.get('state') == PlantState.WAITING
-        self._origin_ns = None if waiting or not math.isfinite(origin) else \
-            round(origin * 1e9 / self.period_ns) * self.period_ns
-        if self._origin_ns != self._published_origin:
+        if not self.lockstep and self.loop.origin()[0] != before:
             self._publish_status()
 
     def _publish_status(self) -> None:
         """~/status: the origin of plant time in use (the plant's, or the first state's)."""
-        if self._origin_ns is not None:
-            origin, source = self._origin_ns, ORIGIN_SOURCES.index('plant status')
-        elif self._last_stamp >= 0 and not self.lockstep:
-            origin, source = self._first_stamp, ORIGIN_SOURCES.index('first answered state')
-        else:
-            origin, source = None, 0
-        self._published_origin = origin
+        origin, source = self.loop.origin()
         value = math.nan if origin is None else origin / 1e9
         self._status_pub.publish(fill_stamped(
             self._status_msg, self.get_clock().now().nanoseconds / 1e9,
-            (value, float(source))))
+            (value, float(ORIGIN_SOURCES.index(source)))))
 
     def _on_state(self, data: bytes) -> None:
         try:
@@ -363,37 +302,12 @@ class ControllerNode(SetupNode):
         except ValueError as error:
             self.get_logger().warning(f'state ignored: {error}', throttle_duration_sec=1.0)
             return
-        received = time.perf_counter()
-        if received < self._answer_after:
+        if self.lockstep and self.loop.last_stamp < 0 and \
+                not self._cmd_pub.get_subscription_count():
+            # The plant re-sends x_0 until the first command; a command sent before its
+            # subscription matched would be lost and x_0 (same stamp) never answered again.
             return
-        if self.lockstep:
-            if self._last_stamp < 0 and not self._cmd_pub.get_subscription_count():
-                # The plant re-sends x_0 until the first command; a command sent before its
-                # subscription matched would be lost and x_0 (same stamp) never answered again.
-                return
-            self._state = StateSample(stamp, x, received, 0.0, stamp)
-            if stamp > self._last_stamp:
-                self._try_sample()
-            elif stamp == self._last_stamp:
-                self._resend_if_lost(received)
-            return
-        arrival = (time.time_ns() - stamp) / 1e9   # system time, as the wall clock reads it
-        if self._origin_ns is None:
-            # The plant waits at plant time 0 until the first command; if the first command
-            # is out, it answered this stamp: the plant's origin.
-            t_ns = 0 if self._last_stamp < 0 else stamp - self._first_stamp
-        else:
-            t_ns = stamp - self._origin_ns
-        # On the sample grid: the plant's stamps are, another robot's may jitter (any offset
-        # under half a period maps a state to its own grid instant).
-        t_ns = (t_ns + self.period_ns // 2) // self.period_ns * self.period_ns
-        if t_ns <= self._last_stamp:
-            self._counts['stale_states'] += 1
-            return
-        if self._state is not None and self._state.t_ns > self._last_stamp:
-            self._counts['skipped'] += 1   # a newer state came before its reference
-        self._state = StateSample(t_ns, x, received, arrival, stamp)
-        self._try_sample()
+        self._answer(self.loop.on_state(stamp, x, time.perf_counter(), time.time_ns()))
 
     def _on_reference(self, msg: Float64MultiArray) -> None:
         try:
@@ -401,137 +315,81 @@ class ControllerNode(SetupNode):
         except ValueError as error:
             self.get_logger().warning(f'reference ignored: {error}', throttle_duration_sec=1.0)
             return
-        refs, tolerance = self._references, self._tolerance_ns
-        for t, sample in rows:
-            stamp = seconds_to_ns(t)
-            if not refs or stamp > refs[-1][0] + tolerance:
-                refs.append((stamp, sample))
-            elif self._last_stamp < 0 or stamp > self._last_stamp + tolerance:
-                # A re-sent window (start-up) may bring samples that the first one lost while
-                # the endpoints were still matching: keep each instant once, in order.
-                stamps = [r[0] for r in refs]
-                i = bisect.bisect_left(stamps, stamp - tolerance)
-                if i == len(stamps) or stamps[i] > stamp + tolerance:
-                    refs.insert(i, (stamp, sample))
-        self._try_sample()
-
-    def _reference_for(self, stamp: int) -> tuple[int, ReferenceSample] | None:
-        """
-        Find the reference for plant time stamp (ns), if it has arrived.
-
-        States only move forward, so references older than this one are dropped on the way.
-        """
-        refs, tolerance = self._references, self._tolerance_ns
-        while refs and refs[0][0] < stamp - tolerance:
-            self._older = refs.popleft()
-        if refs and refs[0][0] <= stamp + tolerance:
-            return refs[0]
-        return None
+        self._answer(self.loop.on_reference(((seconds_to_ns(t), sample) for t, sample in rows),
+                                            time.time_ns()))
 
     # Samples.
 
-    def _try_sample(self) -> None:
-        """Run the law for the newest state once its reference is there."""
-        state = self._state
-        if state is None or state.t_ns <= self._last_stamp:
+    def _answer(self, result: Sample | NonFinite | str | None) -> None:
+        if result is None:
             return
-        ref = self._reference_for(state.t_ns)
-        if ref is not None:
-            self._sample(state, ref)
-
-    def _resend_if_lost(self, received: float) -> None:
-        """
-        Lockstep: send the last command again if the plant still re-sends the state it answers.
-
-        The plant re-sends only a waiting x_0, every RESEND_PERIOD until a command comes; it
-        answers one within a period. Still re-sent LOST_AFTER s after the command went out, x_0
-        was answered before the plant's subscription had matched this publisher, so the plant
-        never saw the command (a volatile reader takes nothing published before it matched):
-        the same bytes again, not a second step of the law.
-        """
-        if self._sent is None or received - self._sent[1] < LOST_AFTER:
+        if result == RESEND:
+            self.get_logger().warning(
+                f'the plant still waits at t={self.loop.last_stamp / 1e9:.6f} s {LOST_AFTER:g} '
+                's after its command was sent: sending it again', throttle_duration_sec=1.0)
+            self._cmd_pub.publish(self._sent)
             return
-        self._counts['resent'] += 1
-        self.get_logger().warning(
-            f'the plant still waits at t={self._last_stamp / 1e9:.6f} s {LOST_AFTER:g} s after '
-            'its command was sent: sending it again', throttle_duration_sec=1.0)
-        self._sent = (self._sent[0], received)
-        self._cmd_pub.publish(self._sent[0])
+        if result.started is not None:
+            self._started(result.started)
+        if isinstance(result, NonFinite):
+            self.get_logger().error(f'{result.law} returned a non-finite input '
+                                    f'[{result.u[0]}, {result.u[1]}]: not published',
+                                    throttle_duration_sec=1.0)
+            return
+        self._sample(result)
 
     def _check_starved(self) -> None:
         """Lockstep: a state that waits long for its reference means mismatched sample grids."""
-        if self._state is None or self._state.t_ns <= self._last_stamp:
+        state = self.loop.waiting()
+        if state is None:
             return
-        waited = time.perf_counter() - self._state.received
+        waited = time.perf_counter() - state.received
         if waited > STARVED_AFTER:
-            newest = self._references[-1][0] / 1e9 if self._references else None
+            refs = self.loop.references
+            newest = refs[-1][0] / 1e9 if refs else None
             self.get_logger().warning(
-                f'state at t={self._state.t_ns / 1e9:.6f} s has waited {waited:.1f} s for the '
+                f'state at t={state.t_ns / 1e9:.6f} s has waited {waited:.1f} s for the '
                 f'reference with its stamp (newest reference: {newest}); the trajectory '
                 "generator's rate must equal the plant's", throttle_duration_sec=5.0)
 
     def _check_silent(self) -> None:
         """Realtime: say so when states stopped coming (the timer never computes)."""
-        if self._state is not None and time.perf_counter() - self._state.received > SILENT_AFTER:
+        state = self.loop.state
+        if state is not None and time.perf_counter() - state.received > SILENT_AFTER:
             self.get_logger().warning('no new state for over 1 s', throttle_duration_sec=10.0)
-        elif self._state is not None and self._state.t_ns > self._last_stamp:
+        elif self.loop.waiting() is not None:
             self._check_starved()
 
-    def _sample(self, state: StateSample, ref_item: tuple[int, ReferenceSample]) -> None:
-        """Compute, publish the command, then record diagnostics and statistics (s, wall)."""
+    def _sample(self, sample: Sample) -> None:
+        """Publish the command, then record diagnostics and statistics (s, wall)."""
         start = time.perf_counter()
-        t_ns, x, received, arrival = state.t_ns, state.x, state.received, state.arrival
-        if self._too_late(state.stamp):
-            # Its command would come after the plant stopped waiting for it. The law does not
-            # run for it either: a controller working through a backlog (a restart, a stall)
-            # would otherwise integrate its estimates over samples whose commands never act,
-            # and wind up (docs/nodes.md).
-            self._counts['withheld'] += 1
-            self._last_stamp = t_ns
-            return
-        t = sample_time(t_ns, self.period_ns, self.period)
-        ref = ref_item[1]
-        if self._switch:
-            self._start_law(t, x, ref)
-        u1, u2 = self.law.update(t, x, ref)
-        if not (math.isfinite(u1) and math.isfinite(u2)):
-            self._counts['nonfinite'] += 1
-            self.get_logger().error(f'{self.law.name} returned a non-finite input '
-                                    f'[{u1}, {u2}]: not published', throttle_duration_sec=1.0)
-            return
+        state, t, ref, (u1, u2) = sample.state, sample.t, sample.ref, sample.u
         command = command_cdr(u1, u2)
         self._cmd_pub.publish(command)
         done = time.perf_counter()
-        # Realtime without the plant's origin: this first answered state is plant time 0.
-        sets_origin = not self.lockstep and self._last_stamp < 0 and self._origin_ns is None
         if self.lockstep:
-            latency = done - received
-            self._sent = (command, done)   # lockstep publishes every command
+            latency = done - state.received
+            self._sent = command   # lockstep publishes every command
+            self.loop.published(done)
         else:
             latency = (time.time_ns() - state.stamp) / 1e9
-            if sets_origin:
-                self._first_stamp = state.stamp
-        self._last_u = (u1, u2)
-        self._last_stamp = t_ns
-        self._samples += 1
-        if sets_origin:
+        if sample.sets_origin:
             self._publish_status()
-
         period = 0.0 if self._last_tick is None else start - self._last_tick
         self._last_tick = start
+        c = self.loop.counts
         if not self.lockstep and period > OVERRUN_FACTOR * self.period:
-            self._counts['overruns'] += 1
-        c = self._counts
-        if self._telemetry.add((t, *self.law.diagnostics, period, done - start, latency, arrival,
-                                float(c['overruns']), float(c['stale_states']),
-                                float(c['skipped']), (ref_item[0] - t_ns) / 1e9,
+            c['overruns'] += 1
+        if self._telemetry.add((t, *self.law.diagnostics, period, done - start, latency,
+                                state.arrival, float(c['overruns']), float(c['stale_states']),
+                                float(c['skipped']), (sample.ref_ns - state.t_ns) / 1e9,
                                 float(c['withheld']))):
             self._publish_telemetry()
-        if self._display_every_ns and t_ns % self._display_every_ns == 0:
-            self._publish_display(state.stamp, x, ref, u1, u2)
+        if self._display_every_ns and state.t_ns % self._display_every_ns == 0:
+            self._publish_display(state.stamp, state.x, ref, u1, u2)
         if self._check_due:
             self._check_due = False
-            self._sampled_check(x, ref)
+            self._sampled_check(state.x, ref)
 
     def _publish_display(self, stamp: int, x, ref: ReferenceSample, u1: float,
                          u2: float) -> None:
@@ -542,18 +400,6 @@ class ControllerNode(SetupNode):
         if self._tracking_pub.get_subscription_count():
             self._tracking_pub.publish(fill_stamped(self._tracking_msg, stamp / 1e9,
                                                     (x[0] - phi_d, x[2] - ell_d, u1, u2)))
-
-    def _too_late(self, stamp: int) -> bool:
-        """
-        Realtime: the plant has stopped waiting for the command answering the state at stamp.
-
-        It would take that command for a later period, where it is one or more samples old and
-        looks on time; withheld, the plant holds its previous command and counts it, and every
-        command it does take answers the state before its period (docs/nodes.md).
-        """
-        if self.lockstep or self._latch_delay_ns is None or self._origin_ns is None:
-            return False
-        return time.time_ns() > stamp + self.period_ns + self._latch_delay_ns
 
     def _publish_telemetry(self) -> None:
         if self._telemetry is not None and len(self._telemetry):
@@ -570,11 +416,11 @@ class ControllerNode(SetupNode):
 
     def _diagnostic_status(self) -> tuple[bytes, str, dict]:
         """(level, message, values) of /diagnostics: WARN on an unstable check or overruns."""
-        c = self._counts
-        samples, overruns = self._samples - self._reported[0], c['overruns'] - self._reported[1]
-        self._reported = (self._samples, c['overruns'])
-        values = {'controller_type': self.params['controller_type'], 'samples': self._samples,
-                  **c}
+        c = self.loop.counts
+        done = self.loop.samples
+        samples, overruns = done - self._reported[0], c['overruns'] - self._reported[1]
+        self._reported = (done, c['overruns'])
+        values = {'controller_type': self.params['controller_type'], 'samples': done, **c}
         if self._check is not None:
             values['sampled_check'] = 'stable' if self._check.stable else 'unstable'
             values['spectral_radius'] = f'{self._check.spectral_radius:.4f}'
@@ -590,21 +436,18 @@ class ControllerNode(SetupNode):
             return WARN, f'{overruns} of {samples} periods overran', values
         return OK, f'{self.law.name} running', values
 
-    def _start_law(self, t: float, x, ref: ReferenceSample) -> None:
-        name = self.params['controller_type']
-        previous = self.law
-        self.law = self._build(name)
-        self.law.reset(t, x, ref, u_prev=self._last_u)
+    def _started(self, previous: str) -> None:
+        """Open a telemetry window for the law the loop started, check it, and say so."""
         self._publish_telemetry()   # a window carries one law's columns
         self._telemetry = Window((TIME, *self.law.diagnostic_labels, *LOOP_STATS_LABELS),
                                  self.params['telemetry_window'])
-        self._switch = False
         self._check_due = True
-        if previous is None:
-            self.get_logger().info(f'first sample at t={t:.6f} s: {name} started')
+        t = sample_time(self.loop.state.t_ns, self.period_ns, self.period)
+        if not previous:
+            self.get_logger().info(f'first sample at t={t:.6f} s: {self.law.name} started')
         else:
-            self.get_logger().info(f'switched from {previous.name} to {name} at t={t:.6f} s, '
-                                   f'bumpless from u={self._last_u}')
+            self.get_logger().info(f'switched from {previous} to {self.law.name} at '
+                                   f't={t:.6f} s, bumpless from u={self.loop.last_u}')
 
     def _sampled_check(self, x, ref: ReferenceSample) -> None:
         """Run the check in a thread of its own: it takes tens of ms, far over a period."""

@@ -29,7 +29,7 @@ from typing import Sequence
 
 from builtin_interfaces.msg import Time
 from debc_ros.contract import (JOINT_NAMES, LayoutError, parse_labels, parse_window,
-                               REFERENCE_LABELS, TIME, window_dims)
+                               REFERENCE_LABELS, sample_time, TIME, window_dims)
 from debc_ros.core.reference import ReferenceSample
 import numpy as np
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
@@ -88,17 +88,6 @@ def ns_to_seconds(ns: int) -> float:
 def seconds_to_ns(t: float) -> int:
     """Nearest integer nanoseconds of float seconds."""
     return round(t * _NS)
-
-
-def sample_time(stamp_ns: int, period_ns: int, period: float) -> float:
-    """
-    Float seconds of a stamp, computed as k * period on the sample grid.
-
-    The offline simulator's sample k is at ``k * period``; computing the time the same way here
-    makes lockstep runs equal to it to the last bit. Off the grid, plain stamp seconds.
-    """
-    k, rest = divmod(stamp_ns, period_ns)
-    return k * period if rest == 0 else stamp_ns / _NS
 
 
 def joint_state_msg(stamp_ns: int, x: Sequence[float], u: Sequence[float],

@@ -429,7 +429,7 @@ def test_controller_keeps_resent_references_it_missed(context):
         ref = SinusoidReference()
         for k in [*range(20, 51), *range(0, 51), 60, 55]:
             node._on_reference(conv.reference_msg(k / 1000, ref(k / 1000)))
-        stamps = [stamp for stamp, _ in node._references]
+        stamps = [stamp for stamp, _ in node.loop.references]
         assert stamps == [k * 1_000_000 for k in [*range(51), 55, 60]]
     finally:
         node.destroy_node()
@@ -484,21 +484,21 @@ def test_realtime_controller_withholds_a_command_past_the_plants_deadline(contex
         x = (0.1, 0.0, 1.0, 0.0)
         # 3 periods old: its deadline (stamp + 1.9 periods) has passed.
         node._on_state(conv.joint_state_cdr(now - 3 * period, x, (0.0, 0.0)))
-        assert sent == [] and node._counts['withheld'] == 1 and node._samples == 0
+        assert sent == [] and node.loop.counts['withheld'] == 1 and node.loop.samples == 0
         assert node.law is None   # not even started: the first law step is a state in time
         # A reference arriving again does not make it answered (or counted) twice.
         node._on_reference(conv.reference_window_msg([(0.4971, ref(0.4971))]))
-        assert sent == [] and node._counts['withheld'] == 1
+        assert sent == [] and node.loop.counts['withheld'] == 1
         # Its successor, stamped 1 s ahead, is in time.
         node._on_state(conv.joint_state_cdr(now + 1000 * period, x, (0.0, 0.0)))
-        assert len(sent) == 1 and node._counts['withheld'] == 1 and node._samples == 1
+        assert len(sent) == 1 and node.loop.counts['withheld'] == 1 and node.loop.samples == 1
         # A plant that does not say when it stops waiting gets every command.
         del status['latch_delay']
         labels = tuple(status)
         node._on_status(conv.fill_stamped(conv.stamped_array_msg(labels), now / 1e9,
                                           [status[k] for k in labels]))
         node._on_state(conv.joint_state_cdr(now + 1001 * period, x, (0.0, 0.0)))
-        assert len(sent) == 2 and node._counts['withheld'] == 1
+        assert len(sent) == 2 and node.loop.counts['withheld'] == 1
     finally:
         # The first sample started the sampled-data check in a thread: let it finish first.
         deadline = time.monotonic() + 30.0
@@ -523,21 +523,21 @@ def test_lockstep_controller_resends_a_first_command_the_plant_never_got(context
                                                       for k in range(20)]))
         x0 = conv.joint_state_cdr(0, (math.pi, 0.0, 1.0, 0.0), (0.0, 0.0))
         node._on_state(x0)
-        assert len(sent) == 1 and node._samples == 1
+        assert len(sent) == 1 and node.loop.samples == 1
         # The plant re-sends x_0 every 50 ms until a command comes: in flight, not lost.
         for _ in range(19):
             clock[0] += 0.05
             node._on_state(x0)
-        assert len(sent) == 1 and node._counts['resent'] == 0
+        assert len(sent) == 1 and node.loop.counts['resent'] == 0
         clock[0] += 0.06   # over 1 s after the command: lost
         node._on_state(x0)
-        assert sent == [sent[0], sent[0]] and node._counts['resent'] == 1
-        assert node._samples == 1   # the law ran once
+        assert sent == [sent[0], sent[0]] and node.loop.counts['resent'] == 1
+        assert node.loop.samples == 1   # the law ran once
         clock[0] += 0.05
         node._on_state(x0)
         assert len(sent) == 2   # the next re-send waits another second
         node._on_state(conv.joint_state_cdr(1_000_000, (math.pi, 0.0, 1.0, 0.0), (0.0, 0.0)))
-        assert len(sent) == 3 and node._samples == 2 and node._counts['resent'] == 1
+        assert len(sent) == 3 and node.loop.samples == 2 and node.loop.counts['resent'] == 1
     finally:
         deadline = time.monotonic() + 30.0
         while node._check is None and time.monotonic() < deadline:

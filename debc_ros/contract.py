@@ -37,7 +37,8 @@ above): one sample, ``data_offset = 1``, ``data[0]`` = stamp in s, ``dim = [(<na
 from __future__ import annotations
 
 from enum import IntEnum
-from typing import Sequence
+import math
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
@@ -47,8 +48,8 @@ __all__ = ['CLOCK', 'COMMANDS', 'CONTROLLER_STATUS', 'CONTROLLER_STATUS_LABELS',
            'lockstep_plant_settings', 'LOOP_STATS_LABELS', 'LOOP_STATS_OLD', 'MARKERS',
            'namespaces', 'normalize_namespace', 'ORIGIN_SOURCES', 'PAPER_CONTROLLER',
            'PAPER_PLANT', 'parse_labels', 'parse_window', 'PLANT_STATUS', 'PLANT_STATUS_LABELS',
-           'PlantState', 'PUBLISHED_BY', 'RECORDER_LAG', 'RECORDER_STATUS', 'REFERENCE',
-           'REFERENCE_LABELS', 'relative', 'ROBOT_DESCRIPTION', 'RUN_TOPICS', 'SAMPLE_DIM',
+           'PlantState', 'PlantStatus', 'PUBLISHED_BY', 'RECORDER_LAG', 'RECORDER_STATUS',
+           'REFERENCE', 'REFERENCE_LABELS', 'relative', 'ROBOT_DESCRIPTION', 'RUN_TOPICS', 'SAMPLE_DIM',
            'sample_time', 'TELEMETRY', 'TIME', 'TRACKING', 'TRACKING_LABELS', 'TYPES',
            'window_dims']
 
@@ -160,15 +161,46 @@ _STATE_TEXT = {
     PlantState.FINISHED: 'finished at end_time, every state acknowledged',
 }
 
-# Status of the plant: state, then counters; origin = stamp (s) of plant time 0, NaN until
-# the plant runs; time = plant time (s) of the newest state.
-# contact: -1 at the lower end stop, +1 at the upper, 0 free; braking: 1 while the brake
-# holds the arm (command timeout with timeout_action brake); latch_delay: realtime, s after a
-# grid instant until which the plant waits for that period's command (0 in lockstep).
-PLANT_STATUS_LABELS = ('state', 'origin', 'time', 'commands', 'rejected_nonfinite',
-                       'rejected_length', 'watchdog_trips', 'steps', 'late_ticks',
-                       'missed_steps', 'held_commands', 'saturated_steps', 'contact_steps',
-                       'resets', 'discarded_after_reset', 'contact', 'braking', 'latch_delay')
+
+class PlantStatus(NamedTuple):
+    """
+    ``/plant_simulator/status`` by name; its labels are these fields, in this order.
+
+    Counters count since the plant started (``resets`` included); the rest are as noted.
+    """
+
+    state: float                 # a PlantState
+    origin: float                # stamp (s) of plant time 0, NaN until the plant runs
+    time: float                  # plant time (s) of the newest state
+    commands: float
+    rejected_nonfinite: float
+    rejected_length: float
+    watchdog_trips: float
+    steps: float
+    late_ticks: float
+    missed_steps: float
+    held_commands: float
+    saturated_steps: float
+    contact_steps: float
+    resets: float
+    discarded_after_reset: float
+    contact: float               # -1 at the lower end stop, +1 at the upper, 0 free
+    braking: float               # 1 while the brake holds the arm (timeout_action brake)
+    # Realtime: s after a grid instant until which the plant waits for that period's command
+    # (0 in lockstep).
+    latch_delay: float
+
+    @classmethod
+    def from_labelled(cls, values: dict[str, float]) -> PlantStatus:
+        """Take values by label; one a plant of an older layout did not send is NaN."""
+        return cls(*(float(values.get(name, math.nan)) for name in cls._fields))
+
+    @property
+    def waiting(self) -> bool:
+        return self.state == PlantState.WAITING
+
+
+PLANT_STATUS_LABELS = PlantStatus._fields
 
 # Status of the controller (stamped, labelled; transient local, so a node that joins late gets
 # the last one): origin = stamp (s) of plant time 0 as the controller uses it, NaN until known.

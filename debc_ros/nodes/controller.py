@@ -40,7 +40,7 @@ import time
 
 from debc_ros.contract import (COMMANDS, CONTROLLER_STATUS, CONTROLLER_STATUS_LABELS,
                                JOINT_NAMES, JOINT_STATES, LOOP_STATS_LABELS, MARKERS,
-                               ORIGIN_SOURCES, PLANT_STATUS, PlantState, REFERENCE, relative,
+                               ORIGIN_SOURCES, PLANT_STATUS, PlantStatus, REFERENCE, relative,
                                sample_time, TELEMETRY, TIME, TRACKING, TRACKING_LABELS)
 from debc_ros.core.controllers import Controller, DEFAULT_LAW, make_controller, REGISTRY
 from debc_ros.core.description import BASE_FRAME
@@ -276,13 +276,11 @@ class ControllerNode(SetupNode):
     def _on_status(self, msg: Float64MultiArray) -> None:
         """Follow the plant: a reset restarts the law at plant time 0; realtime: its origin."""
         try:
-            status = stamped_from_msg(msg).as_dict()
+            status = PlantStatus.from_labelled(stamped_from_msg(msg).as_dict())
         except ValueError:
             return
         before = self.loop.origin()[0]
-        if self.loop.on_status(int(status.get('resets', 0)), status.get('latch_delay', math.nan),
-                               status.get('origin', math.nan),
-                               status.get('state') == PlantState.WAITING, time.perf_counter()):
+        if self.loop.on_status(status, time.perf_counter()):
             self._sent = None
             self.get_logger().info('the plant was reset: the law restarts at plant time 0')
         if not self.lockstep and self.loop.origin()[0] != before:

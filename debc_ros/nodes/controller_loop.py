@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import math
 from typing import Callable, Iterable, NamedTuple
 
-from debc_ros.contract import sample_time
+from debc_ros.contract import PlantStatus, sample_time
 from debc_ros.core.controllers import Controller
 from debc_ros.core.reference import ReferenceSample
 
@@ -129,9 +129,9 @@ class ControllerLoop:
 
     # The plant.
 
-    def on_status(self, resets: int, latch_delay: float, origin: float, waiting: bool,
-                  now: float) -> bool:
-        """Follow the plant's status (times in s); True if the plant was reset."""
+    def on_status(self, status: PlantStatus, now: float) -> bool:
+        """Follow the plant's status (now: s); True if the plant was reset."""
+        resets = int(status.resets) if math.isfinite(status.resets) else 0
         reset = self.resets is not None and resets > self.resets
         if reset:
             # Counted, so a status sent before the reset and arriving late changes nothing.
@@ -144,9 +144,9 @@ class ControllerLoop:
             self.state = None
         self.resets = resets
         if not self.lockstep:
-            self.latch_delay_ns = round(latch_delay * 1e9) if math.isfinite(latch_delay) \
-                else None
-            self.origin_ns = None if waiting or not math.isfinite(origin) else \
+            latch, origin = status.latch_delay, status.origin
+            self.latch_delay_ns = round(latch * 1e9) if math.isfinite(latch) else None
+            self.origin_ns = None if status.waiting or not math.isfinite(origin) else \
                 round(origin * 1e9 / self.period_ns) * self.period_ns
         return reset
 

@@ -40,7 +40,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from debc_ros.contract import PlantState
+from debc_ros.contract import PlantState, PlantStatus
 from debc_ros.core.disturbance import Disturbance
 from debc_ros.core.model import (ArmParameters, check_state, lumped_disturbance,
                                  plant_step, PlantLimits, PlantStateError, UNLIMITED)
@@ -363,9 +363,9 @@ class PlantLoop:
                             if self.latch_delay_ns else None)
         return out
 
-    def status(self) -> tuple[float, ...]:
-        """Give the values in the order of contract.PLANT_STATUS_LABELS."""
+    def status(self) -> PlantStatus:
+        """Give the plant's status now."""
         origin = float('nan') if self.origin_ns is None else self.origin_ns / 1e9
         c = self.counts
-        return (float(self.state), origin, self.time, *(float(c[k]) for k in COUNTERS),
-                float(self.contact), float(self.braking), self.latch_delay_ns / 1e9)
+        return PlantStatus(float(self.state), origin, self.time, *(float(c[k]) for k in COUNTERS),
+                           float(self.contact), float(self.braking), self.latch_delay_ns / 1e9)

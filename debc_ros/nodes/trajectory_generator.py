@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import math
 
-from debc_ros.contract import (CLOCK, CONTROLLER_STATUS, PLANT_STATUS, PlantState, REFERENCE,
+from debc_ros.contract import (CLOCK, CONTROLLER_STATUS, PLANT_STATUS, PlantStatus, REFERENCE,
                                relative)
 from debc_ros.core.params import ParameterError, ParamSpec
 from debc_ros.core.reference import JointSinusoid, SinusoidReference
@@ -178,15 +178,13 @@ class TrajectoryGenerator(SetupNode):
 
     def _on_status(self, msg: Float64MultiArray) -> None:
         try:
-            status = stamped_from_msg(msg).as_dict()
+            status = PlantStatus.from_labelled(stamped_from_msg(msg).as_dict())
         except ValueError:
             return
         self._plant_heard = True
         self._from_controller = False
-        origin = status.get('origin', math.nan)
-        waiting = status.get('state') == PlantState.WAITING
-        self._follow(None if waiting or not math.isfinite(origin) else
-                     round(origin * 1e9 / self.period_ns) * self.period_ns)
+        self._follow(None if status.waiting or not math.isfinite(status.origin) else
+                     round(status.origin * 1e9 / self.period_ns) * self.period_ns)
 
     def _on_controller_status(self, msg: Float64MultiArray) -> None:
         """Follow the controller's origin when no plant status says otherwise (any robot)."""

@@ -19,6 +19,7 @@ from pathlib import Path
 import subprocess
 import sys
 
+from debc_ros.contract import PlantState, PlantStatus
 from debc_ros.core.controllers import make_controller
 from debc_ros.core.reference import SinusoidReference
 from debc_ros.nodes.controller_loop import (ControllerLoop, LOST_AFTER, NonFinite, RESEND,
@@ -32,6 +33,12 @@ PERIOD = 1e-3
 REF = SinusoidReference()
 X0 = (math.pi, 0.0, 1.0, 0.0)
 ORIGIN_NS = 1_700_000_000_000_000_000   # realtime stamps: system time of plant time 0
+
+
+def status(resets=0, latch_delay=math.nan, origin=math.nan, waiting=False):
+    values = {'resets': resets, 'latch_delay': latch_delay, 'origin': origin,
+              'state': PlantState.WAITING if waiting else PlantState.RUNNING}
+    return PlantStatus.from_labelled(values)
 
 
 def rows(*ks):
@@ -55,7 +62,7 @@ def loop(lockstep, law='smc'):
 def realtime(latch_delay=0.0005):
     """Make a realtime loop whose plant reported its origin."""
     ctl, built = loop(False)
-    ctl.on_status(0, latch_delay, ORIGIN_NS / 1e9, False, 0.0)
+    ctl.on_status(status(0, latch_delay, ORIGIN_NS / 1e9, False), 0.0)
     return ctl, built
 
 
@@ -132,9 +139,9 @@ def test_realtime_without_the_plants_origin_takes_the_first_answered_state():
     assert ctl.origin() == (stamp, 'first answered state')
     assert ctl.on_state(stamp + PERIOD_NS, x, 0.0, stamp).state.t_ns == PERIOD_NS
     # The plant's status, once it comes, is the origin; a waiting plant has none.
-    ctl.on_status(0, math.nan, ORIGIN_NS / 1e9, False, 0.0)
+    ctl.on_status(status(0, math.nan, ORIGIN_NS / 1e9, False), 0.0)
     assert ctl.origin() == (ORIGIN_NS, 'plant status')
-    ctl.on_status(0, math.nan, ORIGIN_NS / 1e9, True, 0.0)
+    ctl.on_status(status(0, math.nan, ORIGIN_NS / 1e9, True), 0.0)
     assert ctl.origin()[1] == 'first answered state'
 
 
@@ -143,13 +150,13 @@ def test_a_plant_reset_restarts_the_law_at_plant_time_0_after_the_grace():
     ctl.on_reference(rows(*range(5)), 0)
     ctl.on_state(0, X0, 1.0, 0)
     ctl.on_state(PERIOD_NS, X0, 1.0, 0)
-    assert ctl.on_status(0, math.nan, math.nan, False, 1.0) is False   # the first status
-    assert ctl.on_status(1, math.nan, math.nan, False, 2.0) is True
+    assert ctl.on_status(status(0), 1.0) is False   # the first status
+    assert ctl.on_status(status(1), 2.0) is True
     assert ctl.on_state(0, X0, 2.0 + RESET_GRACE / 2, 0) is None   # commands still discarded
     ctl.on_reference(rows(0, 1), 0)
     sample = ctl.on_state(0, X0, 2.0 + RESET_GRACE, 0)
     assert sample.started == 'smc' and len(built) == 2 and sample.t == 0.0
-    assert ctl.on_status(1, math.nan, math.nan, False, 3.0) is False   # a late, older status
+    assert ctl.on_status(status(1), 3.0) is False   # a late, older status
 
 
 def test_a_switch_starts_the_new_law_from_the_last_command():
@@ -194,3 +201,11 @@ def test_nothing_is_answered_before_a_state_and_its_reference(lockstep):
     ctl, built = loop(lockstep)
     assert ctl.on_reference(rows(0, 1), 0) is None
     assert ctl.waiting() is None and built == []
+
+
+def test_a_plant_status_of_an_older_layout_reads_with_nan_for_what_it_lacks():
+    old = PlantStatus.from_labelled({'state': 1.0, 'origin': 2.5, 'resets': 0.0})
+    assert old.origin == 2.5 and not old.waiting and math.isnan(old.latch_delay)
+    ctl, _ = loop(False)
+    ctl.on_status(old, 0.0)
+    assert ctl.origin() == (2_500_000_000, 'plant status') and ctl.latch_delay_ns is None

@@ -49,9 +49,9 @@ __all__ = ['CLOCK', 'COMMANDS', 'CONTROLLER_STATUS', 'CONTROLLER_STATUS_LABELS',
            'namespaces', 'normalize_namespace', 'ORIGIN_SOURCES', 'PAPER_CONTROLLER',
            'PAPER_PLANT', 'parse_labels', 'parse_window', 'PLANT_STATUS', 'PLANT_STATUS_LABELS',
            'PlantState', 'PlantStatus', 'PUBLISHED_BY', 'RECORDER_LAG', 'RECORDER_STATUS',
-           'REFERENCE', 'REFERENCE_LABELS', 'relative', 'ROBOT_DESCRIPTION', 'RUN_TOPICS', 'SAMPLE_DIM',
-           'sample_time', 'TELEMETRY', 'TIME', 'TRACKING', 'TRACKING_LABELS', 'TYPES',
-           'window_dims']
+           'REFERENCE', 'REFERENCE_LABELS', 'relative', 'ROBOT_DESCRIPTION', 'RUN_TOPICS',
+           'SAMPLE_DIM', 'sample_time', 'TELEMETRY', 'TIME', 'TRACKING', 'TRACKING_LABELS',
+           'TYPES', 'window_dims']
 
 JOINT_NAMES = ('phi', 'ell')
 

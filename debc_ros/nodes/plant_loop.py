@@ -101,7 +101,7 @@ class PlantLoop:
                  lockstep: bool, command_timeout: float, hold_until_command: bool = True,
                  end_time: float = 0.0, start_ns: int = 0, with_disturbance: bool = True,
                  limits: PlantLimits = UNLIMITED, timeout_action: str = 'zero',
-                 latch_delay_ns: int = 0) -> None:
+                 latch_delay_ns: int = 0, recorder_lag: int = 0) -> None:
         check_state(tuple(float(v) for v in x0), 0.0)
         if timeout_action not in TIMEOUT_ACTIONS:
             msg = (f'timeout_action must be one of {", ".join(TIMEOUT_ACTIONS)}, got '
@@ -126,6 +126,10 @@ class PlantLoop:
         self.end_time = end_time
         self.with_disturbance = with_disturbance
         self.counts = dict.fromkeys(COUNTERS, 0)
+        # Lockstep paced by a recorder: never more than recorder_lag states (0: no limit) ahead
+        # of the states it reports written.
+        self.recorder_lag = recorder_lag
+        self.recorded = 0
         self._discard_until = float('-inf')
         # Lockstep stamps are plant time; realtime stamps are grid instants of the system clock.
         self.stamp_ns = 0 if lockstep else start_ns
@@ -146,6 +150,7 @@ class PlantLoop:
         self.last_command = 0.0            # monotonic s of the newest valid command
         self.pending = False               # realtime: the latch waits for a command
         self._deadline = 0.0               # until this monotonic time (s)
+        self.queued: Input | None = None   # lockstep: a command waiting for the recorder
 
     @property
     def braking(self) -> bool:
@@ -176,6 +181,23 @@ class PlantLoop:
         return self.k * self.dt
 
     # Commands and the watchdog.
+
+    def recorder_wrote(self, states: int) -> None:
+        """Lockstep: the recorder reports this many states written."""
+        self.recorded = states
+
+    def queue(self, u: Input) -> None:
+        """Lockstep: keep an accepted command until :meth:`next_step` may apply it."""
+        self.queued = u
+
+    def next_step(self) -> Input | None:
+        """Lockstep: the queued command, once the recorder has room for the state it makes."""
+        if self.queued is None or (
+                self.recorder_lag > 0 and
+                self.counts['steps'] - self.recorded >= self.recorder_lag):
+            return None
+        u, self.queued = self.queued, None
+        return u
 
     def reject(self, kind: str) -> None:
         """Count a command refused at the boundary: 'rejected_length' or 'rejected_nonfinite'."""

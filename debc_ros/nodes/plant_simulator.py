@@ -222,7 +222,8 @@ class PlantSimulator(SetupNode):
                                   p['publish_disturbance'],
                                   PlantLimits.from_lists(p['ell_limits'], p['effort_limits']),
                                   p['timeout_action'],
-                                  0 if self.lockstep else round(p['latch_phase'] * period_ns))
+                                  0 if self.lockstep else round(p['latch_phase'] * period_ns),
+                                  p['recorder_lag'] if self.lockstep else 0)
             if self.loop.limits.ell is not None and not \
                     self.loop.limits.ell[0] <= p['x0'][2] <= self.loop.limits.ell[1]:
                 msg = f'x0 ell={p["x0"][2]} m is outside ell_limits {p["ell_limits"]}'
@@ -234,8 +235,6 @@ class PlantSimulator(SetupNode):
         self._waiting_since = time.monotonic()
         self._pace_timer = None
         self._clock_every = p['clock_every']
-        self._pending = None           # lockstep: a command waiting for the recorder
-        self._recorded = 0             # /joint_states messages the recorder reports written
 
         self._js_pub = self.create_publisher(JointState, relative(JOINT_STATES), DEPTH)
         self._window = Window((TIME, *DISTURBANCE_LABELS), p['window'])
@@ -294,7 +293,6 @@ class PlantSimulator(SetupNode):
                   ) -> Trigger.Response:
         """~/reset: x_0 and plant time 0 from any state; the next command starts the arm."""
         self._stop_pacing()
-        self._pending = None
         self._publish_window()
         self._emit(self.loop.reset(time.monotonic()))
         self._waiting_since = time.monotonic()
@@ -321,32 +319,28 @@ class PlantSimulator(SetupNode):
         if self.lockstep and running and out.accepted:
             # Applied once the recorder has room: see _advance_pending.
             self._stop_pacing()
-            self._pending = u
+            loop.queue(u)
             self._advance_pending()
 
     def _refuse(self, kind: str, error: Exception) -> None:
         self.loop.reject(kind)
         self.get_logger().warning(f'command refused: {error}', throttle_duration_sec=1.0)
 
-    def _recorder_ready(self) -> bool:
-        lag = self.params['recorder_lag']
-        return lag <= 0 or self.loop.counts['steps'] - self._recorded < lag
-
     def _advance_pending(self) -> None:
-        """Lockstep: apply the pending command unless the recorder is too far behind."""
-        if self._pending is None:
+        """Lockstep: apply the queued command unless the recorder is too far behind."""
+        if self.loop.queued is None:
             return
-        if not self._recorder_ready():
+        u = self.loop.next_step()
+        if u is None:
             self._waiting_since = time.monotonic()
             return
-        u, self._pending = self._pending, None
         self._advance(u)
 
     def _on_recorder(self, msg: Float64MultiArray) -> None:
         # The recorder labels its counts with the resolved names, namespace included.
         values = stamped_from_msg(msg).as_dict()
         if self._js_pub.topic_name in values:
-            self._recorded = int(values[self._js_pub.topic_name])
+            self.loop.recorder_wrote(int(values[self._js_pub.topic_name]))
             self._advance_pending()
 
     # Publishing.
@@ -436,7 +430,7 @@ class PlantSimulator(SetupNode):
         if loop.state == PlantState.WAITING:
             if self._subscribers_ready():
                 self._emit(Update(states=[loop.current()]))
-        elif loop.state == PlantState.RUNNING and self._pending is None and \
+        elif loop.state == PlantState.RUNNING and loop.queued is None and \
                 time.monotonic() - self._waiting_since > loop.command_timeout:
             out = Update()
             loop.trip(out)

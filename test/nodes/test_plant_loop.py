@@ -671,3 +671,25 @@ def test_a_second_tick_in_the_same_period_changes_nothing():
     assert plant.pending
     again = plant.tick(grid + PERIOD_NS + 80_000, now=0.00203)
     assert again.states == [] and plant.pending and plant.counts['held_commands'] == 0
+
+
+def test_lockstep_paced_by_the_recorder_steps_only_when_it_has_room():
+    plant = loop(True, recorder_lag=2)
+    plant.on_command((1.0, 0.0), 0.0)
+    for k in range(2):
+        plant.queue((1.0, 0.0))
+        u = plant.next_step()
+        assert u == (1.0, 0.0)
+        plant.advance(u)
+    plant.queue((2.0, 0.0))
+    # Two states ahead of what the recorder wrote: the command waits.
+    assert plant.next_step() is None and plant.queued == (2.0, 0.0)
+    plant.recorder_wrote(1)
+    assert plant.next_step() == (2.0, 0.0) and plant.queued is None
+    assert plant.next_step() is None
+    plant.queue((3.0, 0.0))
+    plant.reset()
+    assert plant.queued is None   # a reset drops what waited
+    free = loop(True)
+    free.queue((1.0, 0.0))
+    assert free.next_step() == (1.0, 0.0)   # recorder_lag 0: never waits

@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.debc_ros-installed
 ARGS ?=
 
-.PHONY: all demo test bench lint mutation clean
+.PHONY: all demo test bench soak lint mutation clean
 
 all: test
 
@@ -36,8 +36,12 @@ mutation: $(STAMP)
 	@nice -n 19 $(VENV)/bin/mutmut run --max-children $(MUTATION_CHILDREN) $(MUTANTS)
 	@$(PY) tools/mutation_report.py -o runs/mutation/report.txt
 
+# Every benchmark but the soak run, which takes its --duration (30 min by default): make soak.
 bench: $(STAMP)
-	@for b in bench/bench_*.py; do $(PY) $$b || exit 1; done
+	@for b in bench/bench_*.py; do [ $$b = bench/bench_soak.py ] || $(PY) $$b || exit 1; done
+
+soak: $(STAMP)
+	$(PY) bench/bench_soak.py
 
 clean:
 	rm -rf $(VENV) build install log runs mutants .pytest_cache

@@ -68,15 +68,10 @@ def summarize(spec: SweepSpec, frame, partial: bool, total: int, timing: dict,
             'spec': spec_dict}
 
 
-def write_report(spec: SweepSpec, frame, summary: dict, output: Path) -> Path:
-    """Write report.md and its figures next to results.parquet."""
+def _cdf_figure(spec: SweepSpec, frame, labels: list[str], masks: list, output: Path
+                ) -> tuple[str, str]:
+    """Draw the distribution of the steady RMS error per law."""
     from matplotlib.figure import Figure  # Agg canvas; slow to import, so imported here
-    figures = []
-    labels = [f'{c.name}[{c.preset}]' for c in spec.controllers]
-    masks = [((frame['controller'] == c.name) & (frame['preset'] == c.preset)).to_numpy()
-             for c in spec.controllers]
-    ok = success_mask(spec, frame)
-
     fig = Figure(figsize=(9, 3.6))
     axes = fig.subplots(1, 2)
     for ax, metric, unit in zip(axes, STEADY_ERRORS, ('rad', 'm')):
@@ -97,73 +92,96 @@ def write_report(spec: SweepSpec, frame, summary: dict, output: Path) -> Path:
     axes[0].legend(loc='best', fontsize='small')
     fig.tight_layout()
     fig.savefig(output / 'cdf_rms_error_steady.png', dpi=110)
-    figures.append(('Distribution of the steady RMS tracking error (failed runs never reach '
-                    'the curve: its end is the share that did not fail)',
-                    'cdf_rms_error_steady.png'))
+    return ('Distribution of the steady RMS tracking error (failed runs never reach the curve: '
+            'its end is the share that did not fail)', 'cdf_rms_error_steady.png')
 
+
+def _success_figure(spec: SweepSpec, frame, labels: list[str], masks: list, ok,
+                    output: Path) -> tuple[str, str] | None:
+    """Draw the success rate against each drawn setting."""
+    from matplotlib.figure import Figure  # Agg canvas; slow to import, so imported here
     varied = list(spec.varied)
-    if varied:
-        fig = Figure(figsize=(3.2 * len(varied), 3.2))
-        axes = np.atleast_1d(fig.subplots(1, len(varied)))
-        for ax, name in zip(axes, varied):
-            values = frame[name].to_numpy(dtype=float)
-            draw = spec.draws[name]
-            edges = (np.unique(values) if draw.values or name in INTEGER_FIELDS
-                     else np.linspace(draw.low, draw.high, 11))
-            for label, rows in zip(labels, masks):
-                if name in INTEGER_FIELDS or draw.values:
-                    centers = edges
-                    rate = [ok[rows & (values == e)].mean() if (rows & (values == e)).any()
-                            else np.nan for e in edges]
-                else:
-                    centers = 0.5 * (edges[1:] + edges[:-1])
-                    bins = np.clip(np.digitize(values, edges) - 1, 0, len(edges) - 2)
-                    rate = [ok[rows & (bins == b)].mean() if (rows & (bins == b)).any()
-                            else np.nan for b in range(len(centers))]
-                ax.plot(centers, rate, 'o-', markersize=3, label=label)
-            ax.set_xlabel(name)
-            ax.set_ylim(-0.02, 1.02)
-            ax.grid(True, alpha=0.3)
-        axes[0].set_ylabel('success rate')
-        axes[0].legend(loc='best', fontsize='small')
-        fig.tight_layout()
-        fig.savefig(output / 'success_rate.png', dpi=110)
-        figures.append(('Success rate against each drawn setting (10 bins)',
-                        'success_rate.png'))
+    if not varied:
+        return None
+    fig = Figure(figsize=(3.2 * len(varied), 3.2))
+    axes = np.atleast_1d(fig.subplots(1, len(varied)))
+    for ax, name in zip(axes, varied):
+        values = frame[name].to_numpy(dtype=float)
+        draw = spec.draws[name]
+        edges = (np.unique(values) if draw.values or name in INTEGER_FIELDS
+                 else np.linspace(draw.low, draw.high, 11))
+        for label, rows in zip(labels, masks):
+            if name in INTEGER_FIELDS or draw.values:
+                centers = edges
+                rate = [ok[rows & (values == e)].mean() if (rows & (values == e)).any()
+                        else np.nan for e in edges]
+            else:
+                centers = 0.5 * (edges[1:] + edges[:-1])
+                bins = np.clip(np.digitize(values, edges) - 1, 0, len(edges) - 2)
+                rate = [ok[rows & (bins == b)].mean() if (rows & (bins == b)).any()
+                        else np.nan for b in range(len(centers))]
+            ax.plot(centers, rate, 'o-', markersize=3, label=label)
+        ax.set_xlabel(name)
+        ax.set_ylim(-0.02, 1.02)
+        ax.grid(True, alpha=0.3)
+    axes[0].set_ylabel('success rate')
+    axes[0].legend(loc='best', fontsize='small')
+    fig.tight_layout()
+    fig.savefig(output / 'success_rate.png', dpi=110)
+    return 'Success rate against each drawn setting (10 bins)', 'success_rate.png'
 
-    if spec.draws['alpha_m'].varies and spec.draws['k_m'].varies:
-        from matplotlib.colors import LogNorm
-        n = len(labels)
-        fig = Figure(figsize=(3.1 * n + 1.2, 3.2), layout='constrained')
-        axes = np.atleast_1d(fig.subplots(1, n, sharey=True))
-        a_edges = np.linspace(spec.draws['alpha_m'].low, spec.draws['alpha_m'].high, 9)
-        k_edges = np.linspace(spec.draws['k_m'].low, spec.draws['k_m'].high, 9)
-        a = np.clip(np.digitize(frame['alpha_m'].to_numpy(), a_edges) - 1, 0, 7)
-        k = np.clip(np.digitize(frame['k_m'].to_numpy(), k_edges) - 1, 0, 7)
-        alive = np.array(frame['failure'] == '', dtype=bool)
-        error = frame['rms_error_steady_phi'].to_numpy()
-        grids = []
-        for rows in masks:
-            grid = np.full((8, 8), np.nan)
-            for i in range(8):
-                for j in range(8):
-                    cell = rows & (a == i) & (k == j) & alive
-                    if cell.any():
-                        grid[j, i] = np.median(error[cell])
-            grids.append(grid)
-        finite = np.concatenate([g[np.isfinite(g) & (g > 0)] for g in grids] + [np.ones(1)])
-        norm = LogNorm(vmin=finite.min(), vmax=max(finite.max(), finite.min() * 10))
-        image = None
-        for ax, label, grid in zip(axes, labels, grids):
-            image = ax.imshow(grid, origin='lower', aspect='auto', norm=norm, cmap='viridis',
-                              extent=(a_edges[0], a_edges[-1], k_edges[0], k_edges[-1]))
-            ax.set_title(label, fontsize='small')
-            ax.set_xlabel('alpha_m (N m/A)')
-        axes[0].set_ylabel('k_m (N/A)')
-        fig.colorbar(image, ax=list(axes), label='median rms_error_steady_phi (rad)')
-        fig.savefig(output / 'map_alpha_m_k_m.png', dpi=110)
-        figures.append(('Median steady RMS error of phi over alpha_m x k_m (8 x 8 cells; '
-                        'blank: every run of the cell failed)', 'map_alpha_m_k_m.png'))
+
+def _map_figure(spec: SweepSpec, frame, labels: list[str], masks: list, output: Path
+                ) -> tuple[str, str] | None:
+    """Draw the median steady RMS error over alpha_m x k_m, per law."""
+    from matplotlib.figure import Figure  # Agg canvas; slow to import, so imported here
+    if not (spec.draws['alpha_m'].varies and spec.draws['k_m'].varies):
+        return None
+    from matplotlib.colors import LogNorm
+    n = len(labels)
+    fig = Figure(figsize=(3.1 * n + 1.2, 3.2), layout='constrained')
+    axes = np.atleast_1d(fig.subplots(1, n, sharey=True))
+    a_edges = np.linspace(spec.draws['alpha_m'].low, spec.draws['alpha_m'].high, 9)
+    k_edges = np.linspace(spec.draws['k_m'].low, spec.draws['k_m'].high, 9)
+    a = np.clip(np.digitize(frame['alpha_m'].to_numpy(), a_edges) - 1, 0, 7)
+    k = np.clip(np.digitize(frame['k_m'].to_numpy(), k_edges) - 1, 0, 7)
+    alive = np.array(frame['failure'] == '', dtype=bool)
+    error = frame['rms_error_steady_phi'].to_numpy()
+    grids = []
+    for rows in masks:
+        grid = np.full((8, 8), np.nan)
+        for i in range(8):
+            for j in range(8):
+                cell = rows & (a == i) & (k == j) & alive
+                if cell.any():
+                    grid[j, i] = np.median(error[cell])
+        grids.append(grid)
+    finite = np.concatenate([g[np.isfinite(g) & (g > 0)] for g in grids] + [np.ones(1)])
+    norm = LogNorm(vmin=finite.min(), vmax=max(finite.max(), finite.min() * 10))
+    image = None
+    for ax, label, grid in zip(axes, labels, grids):
+        image = ax.imshow(grid, origin='lower', aspect='auto', norm=norm, cmap='viridis',
+                          extent=(a_edges[0], a_edges[-1], k_edges[0], k_edges[-1]))
+        ax.set_title(label, fontsize='small')
+        ax.set_xlabel('alpha_m (N m/A)')
+    axes[0].set_ylabel('k_m (N/A)')
+    fig.colorbar(image, ax=list(axes), label='median rms_error_steady_phi (rad)')
+    fig.savefig(output / 'map_alpha_m_k_m.png', dpi=110)
+    return ('Median steady RMS error of phi over alpha_m x k_m (8 x 8 cells; blank: every run '
+            'of the cell failed)', 'map_alpha_m_k_m.png')
+
+
+def write_report(spec: SweepSpec, frame, summary: dict, output: Path) -> Path:
+    """Write report.md and its figures next to results.parquet."""
+    labels = [f'{c.name}[{c.preset}]' for c in spec.controllers]
+    masks = [((frame['controller'] == c.name) & (frame['preset'] == c.preset)).to_numpy()
+             for c in spec.controllers]
+    ok = success_mask(spec, frame)
+
+    found = [_cdf_figure(spec, frame, labels, masks, output),
+             _success_figure(spec, frame, labels, masks, ok, output),
+             _map_figure(spec, frame, labels, masks, output)]
+    figures = [f for f in found if f is not None]
 
     t = summary['timing']
     lines = ['# debc_ros robustness sweep', '']

@@ -38,7 +38,7 @@ from typing import Any
 from debc_ros import contract
 from debc_ros.contract import CONTROLLER_STATUS, DIAGNOSTICS_OLD, PLANT_STATUS, TELEMETRY
 from debc_ros.core.disturbance import CASES
-from debc_ros.core.metrics import ExactSum, MetricsAccumulator
+from debc_ros.core.metrics import MetricsAccumulator, RunningSum
 import numpy as np
 
 from .animation import SPAN, write_arm_gif
@@ -260,7 +260,7 @@ class _RunStream:
         self.estimate_shown, self.truth_shown = Envelope(2), Envelope(2)
         self.has_estimate = self.has_truth = False
         self.gap = OnReference(2, 2)
-        self.gap_squares = [ExactSum(1), ExactSum(1)]
+        self.gap_squares = [RunningSum(1), RunningSum(1)]
         self.gap_count = [0, 0]
         self.gap_inside = 0
 
@@ -564,9 +564,10 @@ def analyze(path: Path | str | Bag, out_dir: Path | str | None = None, *, transi
     Analyse one run's bag and write ``metrics.json`` (and PNG figures) into ``out_dir``.
 
     The bag is read file by file and chunk by chunk, in memory that does not grow with the
-    run; the metrics equal those of the whole run at once exactly (core.metrics rounds each
-    sum once). ``out_dir`` defaults to ``<bag>_analysis`` next to the bag. ``end`` (s after the
-    first state) drops later samples, e.g. what a run recorded while it was being stopped.
+    run; the metrics equal those of the whole run at once exactly (core.metrics sums in sample
+    order, piece after piece). ``out_dir`` defaults to ``<bag>_analysis`` next to the bag.
+    ``end`` (s after the first state) drops later samples, e.g. what a run recorded while it
+    was being stopped.
     Raises BagError. ``namespace`` picks one run of a bag that holds several (loops in
     namespaces; their analyses default to ``<bag>_analysis/<namespace>``). ``animation`` adds
     ``arm.gif``, the arm and its reference over the first seconds (debc_ros.bag.animation).

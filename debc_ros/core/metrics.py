@@ -58,48 +58,33 @@ class TrackingMetrics:
         return out
 
 
-class ExactSum:
+class RunningSum:
     """
-    Column sums of float64 values, exact until one final rounding.
+    Column sums taken in sample order, carried from piece to piece.
 
-    The result is the correctly rounded sum, so it does not depend on how the values were split
-    into chunks or in what order they came: a run analysed in one piece and one streamed chunk
-    by chunk give the same metrics to the last bit. Each value m * 2**e (|m| < 2**53) is added
-    into an integer per exponent; the integers are combined exactly at the end.
+    A whole run's ``np.sum(values, axis=0)`` adds the rows one after another; so does this,
+    starting each piece from the sum of the pieces before, so a run analysed in one piece and
+    one streamed chunk by chunk give the same sums to the last bit.
     """
-
-    # Every finite float64 is m * 2**(e - 53) with integer m and e >= -1073.
-    _SCALE = 1074 + 53
 
     def __init__(self, width: int) -> None:
-        self._total = [0] * width
+        self._total = np.zeros((1, width))
+        self._empty = True
 
     def add(self, values: np.ndarray) -> None:
-        """Add the rows of values (n, width), all finite."""
-        values = np.asarray(values, dtype=float).reshape(-1, len(self._total))
+        """Add the rows of values (n, width)."""
+        values = np.asarray(values, dtype=float).reshape(-1, self._total.shape[1])
         if values.size == 0:
             return
-        mantissa, exponent = np.frexp(values)
-        digits = (mantissa * 2.0 ** 53).astype(np.int64)   # exact: 53 significant bits
-        shift = exponent.astype(np.int64) + (self._SCALE - 53)   # >= 1
-        # Halves of 26 and 27 bits: their sums stay exact in float64 for 2**26 values.
-        high, low = digits >> 27, digits & ((1 << 27) - 1)
-        for j in range(values.shape[1]):
-            s = shift[:, j]
-            lowest = int(s.min())
-            count = int(s.max()) - lowest + 1
-            highs = np.bincount(s - lowest, weights=high[:, j], minlength=count)
-            lows = np.bincount(s - lowest, weights=low[:, j], minlength=count)
-            total = 0
-            for k in np.flatnonzero(highs):
-                total += int(highs[k]) << (27 + int(k))
-            for k in np.flatnonzero(lows):
-                total += int(lows[k]) << int(k)
-            self._total[j] += total << lowest
+        if self._empty:
+            self._total = np.cumsum(values, axis=0)[-1:]
+            self._empty = False
+        else:
+            self._total = np.cumsum(np.concatenate((self._total, values)), axis=0)[-1:]
 
     def result(self) -> np.ndarray:
-        """Return the sums, each rounded once to the nearest float64."""
-        return np.array([total / (1 << self._SCALE) for total in self._total])
+        """Return the sums (0 for no rows)."""
+        return self._total[0].copy()
 
 
 class MetricsAccumulator:
@@ -107,7 +92,7 @@ class MetricsAccumulator:
     :func:`compute_metrics` over a run given in pieces, in time order, in bounded memory.
 
     ``add`` takes consecutive slices of the run's arrays; ``result`` equals compute_metrics of
-    the whole arrays exactly.
+    the whole arrays exactly, since every sum is taken in sample order (RunningSum).
     """
 
     def __init__(self, transient: float = 1.0) -> None:
@@ -118,8 +103,8 @@ class MetricsAccumulator:
         self._last_u: np.ndarray | None = None
         self._last_steady = False
         # Over all samples, and over the steady ones (t >= t0 + transient).
-        self._squares = {part: (ExactSum(2), ExactSum(2)) for part in ('all', 'steady')}
-        self._variation = {part: ExactSum(2) for part in ('all', 'steady')}
+        self._squares = {part: (RunningSum(2), RunningSum(2)) for part in ('all', 'steady')}
+        self._variation = {part: RunningSum(2) for part in ('all', 'steady')}
         self._max = {part: [np.zeros(2), np.zeros(2)] for part in ('all', 'steady')}
 
     def add(self, t: np.ndarray, q: np.ndarray, q_d: np.ndarray, u: np.ndarray) -> None:
@@ -171,10 +156,10 @@ class MetricsAccumulator:
         steady_duration = float(self._t_last - (self._t_steady if part == 'steady'
                                                 else self._t0))
 
-        def rms(total: ExactSum, n: int) -> tuple[float, float]:
+        def rms(total: RunningSum, n: int) -> tuple[float, float]:
             return _pair(np.sqrt(total.result() / n))
 
-        def per_second(total: ExactSum, seconds: float) -> tuple[float, float]:
+        def per_second(total: RunningSum, seconds: float) -> tuple[float, float]:
             variation = total.result()
             return _pair(variation / seconds if seconds > 0 else variation)
 

@@ -18,13 +18,12 @@ Streaming analysis: a bag read chunk by chunk gives the whole-run analysis exact
 The oracle (whole_run.py) decodes every series at once, as analyze did before it streamed.
 """
 
-import math
 import tracemalloc
 
 from debc_ros.bag.analyze import analyze
 from debc_ros.bag.streaming import Envelope, OnReference, Reorder, TrailingRms
 from debc_ros.bag.synthetic import write_synthetic_run
-from debc_ros.core.metrics import compute_metrics, ExactSum, MetricsAccumulator
+from debc_ros.core.metrics import compute_metrics, MetricsAccumulator, RunningSum
 import numpy as np
 import pytest
 
@@ -58,7 +57,7 @@ def test_streamed_analysis_equals_the_whole_run_exactly(long_bag, tmp_path, end)
         np.testing.assert_array_equal(ours, theirs)
     assert result.segments == segments and len(segments) == 2
     assert 'u_jump' in result.segments[1]
-    # The oracle's nanmean sums pairwise; the stream rounds once.
+    # The oracle's nanmean sums pairwise; the stream in sample order.
     assert result.disturbance == pytest.approx(rms, rel=1e-12)
     assert result.warnings == []
 
@@ -88,17 +87,16 @@ def test_memory_does_not_grow_with_the_run(tmp_path):
     assert peaks[1] < 1.15 * peaks[0], peaks
 
 
-def test_exact_sums_do_not_depend_on_the_pieces():
+def test_running_sums_in_pieces_are_the_whole_runs_sums():
     rng = np.random.default_rng(4)
     values = rng.normal(size=(5000, 2)) * np.exp(rng.uniform(-60, 60, size=(5000, 2)))
-    values[:3] = [[5e-324, -1e300], [-5e-324, 1e300], [0.0, -0.0]]
-    whole = ExactSum(2)
-    whole.add(values)
-    pieces = ExactSum(2)
-    for part in np.array_split(values[rng.permutation(5000)], 17):
+    pieces = RunningSum(2)
+    for part in np.array_split(values, 17):
         pieces.add(part)
-    expected = [math.fsum(values[:, j]) for j in range(2)]
-    assert whole.result().tolist() == expected == pieces.result().tolist()
+    pieces.add(values[:0])
+    # As numpy sums a column of the whole run: row after row.
+    assert pieces.result().tolist() == np.sum(values, axis=0).tolist()
+    assert RunningSum(2).result().tolist() == [0.0, 0.0]
 
 
 @pytest.mark.parametrize('transient', [0.0, 0.5, 2.0, 30.0])

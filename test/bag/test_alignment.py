@@ -225,3 +225,24 @@ def test_end_includes_a_sample_on_its_tolerance(tmp_path):
     end = t[4] - 1e-9
     assert end + 1e-9 == t[4]
     assert analyze(path, figures=False, samples=True, end=end).metrics['samples'] == 5
+
+
+def test_a_state_later_than_the_horizon_is_left_out_and_said(tmp_path):
+    # 8 s of states in order (several chunks), then one stamped 0.5005 s, recorded after states
+    # 7.5 s newer: a stream cannot sort it in (the whole run would); every other one is kept.
+    times = np.arange(8000) * 1e-3
+    states = [(t, (t, 0.0), (1.0, 0.0)) for t in times] + [(0.5005, (9.0, 0.0), (1.0, 0.0))]
+    result = analyze(write_run(tmp_path / 'b', states, times), figures=False, samples=True)
+    assert result.warnings == ['1 state or reference samples more than 1 s out of stamp order '
+                               'were left out']
+    assert len(result.t) == 7999 and not np.any(result.q[:, 0] == 9.0)
+
+
+def test_a_state_out_of_order_within_the_horizon_is_sorted_in(tmp_path):
+    times = np.arange(3000) * 1e-3
+    states = [(t, (t, 0.0), (1.0, 0.0)) for t in times if t != 1.0] + [(1.0, (1.0, 0.0),
+                                                                      (1.0, 0.0))]
+    states.insert(1500, states.pop())   # recorded 0.5 s late
+    result = analyze(write_run(tmp_path / 'b', states, times), figures=False, samples=True)
+    assert result.warnings == [] and len(result.t) == 2999
+    np.testing.assert_array_equal(result.q[:, 0], times[:-1])

@@ -116,6 +116,8 @@ def test_realtime_snaps_to_the_grid_and_counts_stale_and_skipped_states():
     assert ctl.counts['skipped'] == 1
     sample = ctl.on_reference(rows(*range(10, 30)), state(21)[0])
     assert sample.state.t_ns == 21 * PERIOD_NS and ctl.samples == 2
+    stamp, x = state(22, jitter=-300_000)   # early by under half a period: its own instant
+    assert ctl.on_state(stamp, x, 0.0, stamp).state.t_ns == 22 * PERIOD_NS
 
 
 def test_realtime_withholds_a_command_the_plant_no_longer_waits_for():
@@ -137,7 +139,9 @@ def test_realtime_without_the_plants_origin_takes_the_first_answered_state():
     sample = ctl.on_state(stamp, x, 0.0, stamp)
     assert sample.sets_origin and sample.state.t_ns == 0
     assert ctl.origin() == (stamp, 'first answered state')
-    assert ctl.on_state(stamp + PERIOD_NS, x, 0.0, stamp).state.t_ns == PERIOD_NS
+    second = ctl.on_state(stamp + PERIOD_NS, x, 0.0, stamp)
+    assert second.state.t_ns == PERIOD_NS and not second.sets_origin
+    assert ctl.origin() == (stamp, 'first answered state')
     # The plant's status, once it comes, is the origin; a waiting plant has none.
     ctl.on_status(status(0, math.nan, ORIGIN_NS / 1e9, False), 0.0)
     assert ctl.origin() == (ORIGIN_NS, 'plant status')
@@ -146,7 +150,20 @@ def test_realtime_without_the_plants_origin_takes_the_first_answered_state():
 
 
 def test_a_plant_reset_restarts_the_law_at_plant_time_0_after_the_grace():
+    starts = []
     ctl, built = loop(True)
+    build = ctl.build
+
+    def recorded():
+        law = build()
+        reset = law.reset
+
+        def start(t, x, ref, u_prev=None):
+            starts.append(u_prev)
+            reset(t, x, ref, u_prev=u_prev)
+        law.reset = start
+        return law
+    ctl.build = recorded
     ctl.on_reference(rows(*range(5)), 0)
     ctl.on_state(0, X0, 1.0, 0)
     ctl.on_state(PERIOD_NS, X0, 1.0, 0)
@@ -156,6 +173,7 @@ def test_a_plant_reset_restarts_the_law_at_plant_time_0_after_the_grace():
     ctl.on_reference(rows(0, 1), 0)
     sample = ctl.on_state(0, X0, 2.0 + RESET_GRACE, 0)
     assert sample.started == 'smc' and len(built) == 2 and sample.t == 0.0
+    assert starts == [None, None]   # a fresh start, not a bumpless one
     assert ctl.on_status(status(1), 3.0) is False   # a late, older status
 
 

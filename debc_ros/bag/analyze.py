@@ -238,6 +238,8 @@ class _RunStream:
         self.reference = Reorder(2)
         self.aligned = OnReference(4, 2)
         self.has_joints = self.has_layout = False
+        self.joint_names: tuple[str, ...] = ()   # of a state message that lacks phi or ell
+        self.ref_names: tuple[str, ...] = ()
         self.non_finite = self.usable = self.emitted = 0
         self.previous: tuple[float, np.ndarray, np.ndarray] | None = None
         self.t0: float | None = None
@@ -410,12 +412,11 @@ class _RunStream:
         self._truth(*self.truth.flush(), final=True)
         self._resolve_jumps()
         if not self.has_joints:
-            names = list(getattr(self, 'joint_names', ()))
-            msg = f'{self.path}: /joint_states names {names} lack phi or ell'
+            msg = f'{self.path}: /joint_states names {list(self.joint_names)} lack phi or ell'
             raise BagError(msg)
         if not self.has_layout:
             msg = (f'{self.path}: /reference does not carry the contract layout '
-                   f'(elements {", ".join(getattr(self, "ref_names", ()))})')
+                   f'(elements {", ".join(self.ref_names)})')
             raise BagError(msg)
         inside = self.usable + self.non_finite
         if self.aligned.references < 2:

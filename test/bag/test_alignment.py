@@ -240,9 +240,8 @@ def test_a_state_later_than_the_horizon_is_left_out_and_said(tmp_path):
 
 def test_a_state_out_of_order_within_the_horizon_is_sorted_in(tmp_path):
     times = np.arange(3000) * 1e-3
-    states = [(t, (t, 0.0), (1.0, 0.0)) for t in times if t != 1.0] + [(1.0, (1.0, 0.0),
-                                                                      (1.0, 0.0))]
-    states.insert(1500, states.pop())   # recorded 0.5 s late
+    states = [(t, (t, 0.0), (1.0, 0.0)) for t in times if t != 1.0]
+    states.insert(1499, (1.0, (1.0, 0.0), (1.0, 0.0)))   # recorded 0.5 s late
     result = analyze(write_run(tmp_path / 'b', states, times), figures=False, samples=True)
     assert result.warnings == [] and len(result.t) == 2999
     np.testing.assert_array_equal(result.q[:, 0], times[:-1])

@@ -184,3 +184,26 @@ def test_an_envelope_keeps_every_sample_until_it_bins_them():
     assert ts.size <= 200 and np.all(np.diff(ts) >= 0)
     assert shown.max() == 7.0 and ts[shown.argmax()] == pytest.approx(54.321)
     assert shown.min() == spike.min()
+
+
+def test_a_switch_at_the_second_sample_has_its_input_jump(tmp_path):
+    path = tmp_path / 'early'
+    write_synthetic_run(path, 2.0, topics=ALL_TOPICS, switch_at=0.001)
+    result = analyze(path, tmp_path / 'out', figures=False, samples=True)
+    _, _, segments, _ = whole_run(path)
+    assert result.segments == segments and 'u_jump' in segments[1]
+
+
+def test_states_take_the_plants_origin_even_when_the_controllers_came_first():
+    from debc_ros.bag.analyze import _Origins
+    from debc_ros.bag.reader import ArraySeries
+
+    def status(topic, t, origin):
+        return ArraySeries(topic, np.array([t]), np.array([t]), ('origin',),
+                           np.array([[origin]]), np.zeros(1, dtype=np.int32), (('origin',),))
+    origins = _Origins(['/plant_simulator/status', '/controller/status'])
+    origins.status('/controller/status', status('/controller/status', 1.0, 5.0))
+    assert origins.states(np.array([107.0]), np.array([2.0])) == []   # waits for the plant's
+    origins.status('/plant_simulator/status', status('/plant_simulator/status', 2.5, 100.0))
+    out = origins.states(np.array([108.0]), np.array([3.0]))
+    assert [times.tolist() for times, in out] == [[7.0], [8.0]] and not origins.late_choice

@@ -22,7 +22,6 @@ left out, each state paired with the next one's effort; compute_metrics of the w
 
 from __future__ import annotations
 
-from debc_ros.bag.errors import BagError
 from debc_ros.bag.reader import ArraySeries, read_run
 from debc_ros.core.metrics import compute_metrics
 import numpy as np
@@ -89,9 +88,8 @@ def whole_run(path, transient=1.0, end=None, namespace=None):
         tt, wt = _monotonic(_stamps(true), np.column_stack([true.column(n) for n in
                                                             ('w_phi', 'w_ell')]))
         ok = np.all(np.isfinite(we), axis=1)
-        if ok.sum() < 2:
-            raise BagError('no estimate')
-        inside = (tt >= te[ok][0]) & (tt <= te[ok][-1])
-        gap = _interp(tt[inside], te[ok], we[ok]) - wt[inside]
-        rms = {j: float(np.sqrt(np.nanmean(gap[:, i] ** 2))) for i, j in enumerate(JOINTS)}
+        inside = (tt >= te[ok][0]) & (tt <= te[ok][-1]) if ok.sum() >= 2 else tt < tt[0]
+        if inside.sum() >= 2:
+            gap = _interp(tt[inside], te[ok], we[ok]) - wt[inside]
+            rms = {j: float(np.sqrt(np.nanmean(gap[:, i] ** 2))) for i, j in enumerate(JOINTS)}
     return metrics, (t, q, q_d, u), segments, rms

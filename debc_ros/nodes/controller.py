@@ -187,7 +187,7 @@ class ControllerNode(SetupNode):
         self.params.install()
 
         # The sample rules; times are time.perf_counter() s and system time ns.
-        self.loop = ControllerLoop(self.period_ns, self.lockstep,
+        self.loop = ControllerLoop(p['rate'], self.lockstep,
                                    lambda: self._build(self.params['controller_type']))
         self._check_due = True
         self._sent: bytes | None = None   # lockstep: the last command's bytes

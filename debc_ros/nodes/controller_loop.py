@@ -61,7 +61,6 @@ REFERENCE_BUFFER = 100_000
 LOST_AFTER = 1.0
 # on_state's answer when the last command must go out again (lockstep).
 RESEND = 'resend'
-_NS = 1_000_000_000
 
 
 class StateSample(NamedTuple):
@@ -101,9 +100,11 @@ class NonFinite:
 class ControllerLoop:
     """States, references, the active law and the counters of one controller."""
 
-    def __init__(self, period_ns: int, lockstep: bool, build: Callable[[], Controller]) -> None:
-        self.period_ns = period_ns
-        self.period = period_ns / _NS
+    def __init__(self, rate: float, lockstep: bool, build: Callable[[], Controller]) -> None:
+        # The sample grid in ns, and the period as simulate() takes it (1 / rate, which is not
+        # period_ns / 1e9 at every rate): sample k is at k * period, to the last bit.
+        self.period_ns = round(1e9 / rate)
+        self.period = 1.0 / rate
         self.lockstep = lockstep
         #: Builds the law that controller_type names, from its current parameters.
         self.build = build
@@ -115,7 +116,7 @@ class ControllerLoop:
         self.first_stamp = 0          # realtime: stamp of the first state answered
         self.references: deque = deque(maxlen=REFERENCE_BUFFER)  # (plant ns, sample), increasing
         self.older = None             # newest reference dropped from the buffer as too old
-        self.tolerance_ns = period_ns // 4
+        self.tolerance_ns = self.period_ns // 4
         self.counts = dict.fromkeys(COUNTERS, 0)
         self.samples = 0
         # Lockstep: when the last command went out (s).

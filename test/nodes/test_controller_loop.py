@@ -28,6 +28,7 @@ from debc_ros.nodes.plant_loop import RESET_GRACE
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
+RATE = 1000.0
 PERIOD_NS = 1_000_000
 PERIOD = 1e-3
 REF = SinusoidReference()
@@ -56,7 +57,7 @@ def loop(lockstep, law='smc'):
     def build():
         built.append(make_controller(law, PERIOD))
         return built[-1]
-    return ControllerLoop(PERIOD_NS, lockstep, build), built
+    return ControllerLoop(RATE, lockstep, build), built
 
 
 def realtime(latch_delay=0.0005):
@@ -89,6 +90,15 @@ def test_lockstep_runs_the_law_as_the_offline_loop_does():
         assert sample.t == k * PERIOD and sample.ref_ns == k * PERIOD_NS
         assert sample.u == offline.update(k * PERIOD, states[k][1], REF(k * PERIOD))
     assert ctl.samples == 50 and ctl.counts['stale_states'] == 0
+
+
+def test_lockstep_samples_are_at_k_over_the_rate_as_simulate_has_them():
+    # At 300 Hz the period (1/300 s) is not a whole number of ns: t_k is still k / 300.
+    ctl = ControllerLoop(300.0, True, lambda: make_controller('smc', 1 / 300))
+    period_ns = round(1e9 / 300)
+    ctl.on_reference([(k * period_ns, REF(k / 300)) for k in range(10)], 0)
+    times = [ctl.on_state(k * period_ns, X0, 0.0, 0).t for k in range(10)]
+    assert times == [k * (1 / 300) for k in range(10)]
 
 
 def test_lockstep_resends_a_command_the_plant_did_not_get():
@@ -189,7 +199,7 @@ def test_a_switch_starts_the_new_law_from_the_last_command():
             reset(t, x, ref, u_prev=u_prev)
         law.reset = recorded
         return law
-    ctl = ControllerLoop(PERIOD_NS, True, build)
+    ctl = ControllerLoop(RATE, True, build)
     ctl.on_reference(rows(*range(5)), 0)
     assert ctl.on_state(0, X0, 0.0, 0).started == ''
     second = ctl.on_state(PERIOD_NS, X0, 0.0, 0)

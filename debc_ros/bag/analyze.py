@@ -273,7 +273,7 @@ class _RunStream:
             if isinstance(pieces.get(topic), ArraySeries):
                 self.origins.status(topic, pieces[topic])
         ref = pieces.get(ns + '/reference')
-        if ref is not None:
+        if isinstance(ref, ArraySeries):   # its type was checked when the bag was opened
             self._reference(ref)
         js = pieces.get(ns + '/joint_states')
         if isinstance(js, JointStateSeries):
@@ -288,10 +288,7 @@ class _RunStream:
             self._truth(*self.truth.add(_stamps(truth), _columns(truth, ('w_phi', 'w_ell'))))
         self._resolve_jumps()
 
-    def _reference(self, ref: Any) -> None:
-        if not isinstance(ref, ArraySeries):
-            msg = f'{self.path}: /reference is not a Float64MultiArray topic'
-            raise BagError(msg)
+    def _reference(self, ref: ArraySeries) -> None:
         self.ref_names = ref.names
         need = ('phi_d', 'ell_d')
         if all(name in ref.names for name in need):

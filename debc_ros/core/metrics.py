@@ -135,7 +135,7 @@ class MetricsAccumulator:
             inputs.add(u[rows] ** 2)
             self._variation[part].add(steps[step_rows])
             peaks = self._max[part]
-            if np.any(rows) if part == 'steady' else True:
+            if part == 'all' or rows.any():
                 peaks[0] = np.maximum(peaks[0], np.max(np.abs(err[rows]), axis=0))
                 peaks[1] = np.maximum(peaks[1], np.max(np.abs(u[rows]), axis=0))
         self.samples += len(t)

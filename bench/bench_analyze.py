@@ -34,7 +34,7 @@ import tempfile
 import time
 
 from bench_nodes import ROOT
-from common import claim_domain
+from common import claim_domain, peak_rss_run
 
 
 def measured(command: list[str]) -> dict:
@@ -45,17 +45,6 @@ def measured(command: list[str]) -> dict:
     seconds = time.monotonic() - started
     return {'exit': child.returncode, 'seconds': round(seconds, 2),
             'out': out.decode().strip().splitlines()[-6:], 'err': err.decode()[-400:]}
-
-
-def peak(command: list[str]) -> dict:
-    """Run a command; its exit status, wall time and peak RSS (MB, from wait4)."""
-    started = time.monotonic()
-    child = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(child.pid, 0)
-    seconds = time.monotonic() - started
-    out = child.stdout.read().decode().strip().splitlines()
-    return {'exit': os.waitstatus_to_exitcode(status), 'seconds': round(seconds, 2),
-            'peak_rss_mb': round(usage.ru_maxrss / 1e3, 1), 'out': out[:3]}
 
 
 def record(directory: Path, duration: float, max_bag_size: int) -> Path:
@@ -84,12 +73,12 @@ def main(argv=None) -> int:
             runs[name] = {
                 'duration_s': seconds, 'files': len(files),
                 'megabytes': round(sum(f.stat().st_size for f in files) / 1e6, 1),
-                'analyze': peak([sys.executable, '-m', 'debc_ros.bag.analyze', str(bag), '-o',
-                                 str(Path(tmp, f'{name}_analysis'))])}
+                'analyze': peak_rss_run([sys.executable, '-m', 'debc_ros.bag.analyze', str(bag),
+                                         '-o', str(Path(tmp, f'{name}_analysis'))], ROOT)}
             if name == 'long':
-                runs[name]['read_run_whole'] = peak([
+                runs[name]['read_run_whole'] = peak_rss_run([
                     sys.executable, '-c', 'import sys; from debc_ros.bag import read_run; '
-                    'run = read_run(sys.argv[1]); print(len(run.joint_states))', str(bag)])
+                    'run = read_run(sys.argv[1]); print(len(run.joint_states))', str(bag)], ROOT)
     short, long = runs['short']['analyze'], runs['long']['analyze']
     whole = runs['long']['read_run_whole']
     print(json.dumps({

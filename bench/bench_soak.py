@@ -41,7 +41,7 @@ import tempfile
 import time
 
 from bench_nodes import Process, ROOT
-from common import claim_domain, cpu_seconds
+from common import claim_domain, cpu_seconds, peak_rss_run
 import numpy as np
 
 EXECUTABLES = ('plant_simulator', 'trajectory_generator', 'controller', 'recorder')
@@ -68,18 +68,6 @@ def tool(args: list[str]) -> dict:
                           cwd=ROOT, timeout=60)
     return {'tool': ' '.join(args[:2]), 'exit': done.returncode,
             'seconds': round(time.monotonic() - started, 2)}
-
-
-def measured(command: list[str]) -> dict:
-    """Run a command; its exit status, wall time and peak RSS (MB, from wait4)."""
-    started = time.monotonic()
-    child = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(child.pid, 0)
-    out, err = child.stdout.read().decode(), child.stderr.read().decode()
-    child.returncode = os.waitstatus_to_exitcode(status)
-    return {'exit': child.returncode, 'seconds': round(time.monotonic() - started, 2),
-            'peak_rss_mb': round(usage.ru_maxrss / 1e3, 1),
-            'summary': out.strip().splitlines()[:6] if child.returncode == 0 else err[-500:]}
 
 
 def plant_counters(bag: Path) -> list[tuple[float, dict[str, float]]]:
@@ -181,10 +169,10 @@ def main(argv=None) -> int:
             codes = {name: p.stop() for name, p in nodes.items()}
         files = sorted(bag.glob('*.mcap'))
         status = plant_counters(bag)
-        whole = measured([sys.executable, '-m', 'debc_ros.bag.analyze', str(bag),
-                          '-o', str(directory / 'analysis')])
-        first = measured([sys.executable, '-m', 'debc_ros.bag.analyze', str(files[0]),
-                          '-o', str(directory / 'analysis_first_file')])
+        whole = peak_rss_run([sys.executable, '-m', 'debc_ros.bag.analyze', str(bag),
+                              '-o', str(directory / 'analysis')], ROOT)
+        first = peak_rss_run([sys.executable, '-m', 'debc_ros.bag.analyze', str(files[0]),
+                             '-o', str(directory / 'analysis_first_file')], ROOT)
         minutes = per_minute(status, samples)
         total = {name: status[-1][1][name] for name in COUNTERS}
         print(json.dumps({

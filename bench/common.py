@@ -12,11 +12,14 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""What the process benchmarks share: a private ROS domain, a process's CPU time, steal time."""
+"""What the process benchmarks share: a private ROS domain, CPU, peak memory and steal time."""
 
 import fcntl
 import os
 from pathlib import Path
+import subprocess
+import tempfile
+import time
 
 TICK = os.sysconf('SC_CLK_TCK')
 
@@ -53,3 +56,23 @@ def steal_seconds() -> dict[int, float]:
         if name.startswith('cpu') and name != 'cpu' and len(fields) >= 8:
             steal[int(name[3:])] = int(fields[7]) / TICK
     return steal
+
+
+def peak_rss_run(command: list[str], cwd: Path) -> dict:
+    """
+    Run a command to its end: exit status, wall time, peak RSS (MB, from wait4) and output.
+
+    Output goes to files while it runs, so a chatty command cannot fill a pipe and stall.
+    """
+    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+        started = time.monotonic()
+        child = subprocess.Popen(command, cwd=cwd, stdout=out, stderr=err)
+        _, status, usage = os.wait4(child.pid, 0)
+        seconds = time.monotonic() - started
+        child.returncode = os.waitstatus_to_exitcode(status)
+        out.seek(0)
+        err.seek(0)
+        return {'exit': child.returncode, 'seconds': round(seconds, 2),
+                'peak_rss_mb': round(usage.ru_maxrss / 1e3, 1),
+                'out': out.read().decode().strip().splitlines()[:6],
+                'err': err.read().decode()[-500:]}

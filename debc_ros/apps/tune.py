@@ -148,9 +148,7 @@ def evaluate_chunk(problem: tuning.TuningProblem, law: str, candidates: list[dic
 
 def held_out_chunk(law: str, gains: dict, plants: dict[str, np.ndarray]) -> dict[str, Any]:
     """One Dask task: the tuned law on a share of the held-out arms."""
-    result = simulate_batch(law, plants, tuning.CASE, duration=tuning.DURATION, rate=tuning.RATE,
-                            delay_steps=tuning.DELAY_STEPS, gains=gains,
-                            transient=tuning.TRANSIENT)
+    result = simulate_batch(tuning.training_run(law, gains, plants))
     return {'metrics': result.metrics, 'failed': result.failed}
 
 
@@ -223,8 +221,7 @@ def _tune_law(engine: _Engine, problem: tuning.TuningProblem, law: str, settings
     gains = space.gains(values)
     best = tuning.evaluate(problem, law, [gains]).row(0)
     robust = best['robust_spectral_radius'] < 1.0
-    true = simulate(law, tuning.CASE, duration=tuning.DURATION, rate=tuning.RATE,
-                    delay_steps=tuning.DELAY_STEPS, gains=gains, transient=tuning.TRANSIENT)
+    true = simulate(tuning.training_run(law, gains))
     feasible = best['cost'] < tuning.INFEASIBLE
     return {'gains': gains, 'knobs': values, 'robust_stable': bool(robust),
             'feasible': bool(feasible), 'objective': best['objective'],

@@ -46,7 +46,7 @@ from debc_ros.core.model import PlantLimits, PlantStateError, rk4_kernel, rk4_st
 from debc_ros.core.model import TRUE_PARAMETERS, UNLIMITED
 from debc_ros.core.ops import ARRAY
 from debc_ros.core.reference import SinusoidReference
-from debc_ros.core.simulator import REST_AT_START
+from debc_ros.core.run import REST_AT_START, Run
 import numpy as np
 
 __all__ = ['ArmBatch', 'BatchResult', 'COEFFICIENTS', 'METRIC_NAMES', 'RunRecord',
@@ -160,6 +160,8 @@ class BatchResult:
     metrics: dict[str, np.ndarray]
     records: list[RunRecord] | None = None
     cases: list[Any] = field(default_factory=list)
+    #: The batch as one Run: ``run.member(i)`` is run i, for ``simulate``.
+    run: Run | None = None
 
     def __len__(self) -> int:
         return len(self.failure)
@@ -296,6 +298,13 @@ class _Sums:
         return {name: out[name] for name in METRIC_NAMES}
 
 
+def _plants_of(plant: Any) -> Any:
+    """simulate_batch's plants argument from a Run's plant field."""
+    if isinstance(plant, ArmParameters):
+        return {f.name: getattr(plant, f.name) for f in fields(ArmParameters)}
+    return plant
+
+
 def _take(tree, keep):
     """Index every per-run array of a nested tuple (NamedTuples stay NamedTuples)."""
     if isinstance(tree, np.ndarray) and tree.ndim:
@@ -329,8 +338,9 @@ def _size(plants, size, *values) -> int:
     return max([1] + [c for c in candidates if c])
 
 
-def simulate_batch(controller: str, plants: Sequence[ArmParameters] | Mapping[str, Any] | None
-                   = None, case: Any = 'disturbed', disturbance_scale: Any = 1.0,
+def simulate_batch(controller: str | Run,
+                   plants: Sequence[ArmParameters] | Mapping[str, Any] | None = None,
+                   case: Any = 'disturbed', disturbance_scale: Any = 1.0,
                    duration: Any = 10.0, rate: Any = 1000.0, delay_steps: Any = 0,
                    substeps: Any = 1, preset: str | None = None, gains: dict | None = None,
                    x0: tuple[float, float, float, float] = REST_AT_START,
@@ -341,12 +351,24 @@ def simulate_batch(controller: str, plants: Sequence[ArmParameters] | Mapping[st
     """
     Run N closed loops of one law; run i equals ``simulate`` with run i's arguments.
 
+    Give a Run (per-run arrays where runs differ; ``result.run.member(i)`` is run i) or a law
+    name and the Run's fields as arguments:
     plants: ArmParameters per run, or a mapping coefficient -> number or (N,) array (the rest
     from TRUE_PARAMETERS). case: a case name or disturbance for all runs, or one per run.
     disturbance_scale, duration (s), rate (Hz), delay_steps and substeps: a number or (N,).
     gains: overrides of the preset; a float gain given as an (N,) numpy array is per run (run i
     uses gains[name][i]). limits: end stops and current limits of every arm, told to the law.
     """
+    if isinstance(controller, Run):
+        run = controller.twin()
+        return simulate_batch(
+            run.law, _plants_of(run.plant), run.case, run.disturbance_scale, run.duration,
+            run.rate, run.delay_steps, run.substeps, run.preset, dict(run.gains), run.x0,
+            run.model, run.reference, run.transient, size, record, run.limits)
+    run = Run(controller, case, disturbance_scale, preset, dict(gains or {}),
+              TRUE_PARAMETERS if plants is None else plants, model, limits,
+              reference or SinusoidReference(), x0, rate, delay_steps, duration, substeps,
+              transient)
     if case is None or isinstance(case, str) or callable(case):
         cases_in = None
     else:
@@ -402,7 +424,7 @@ def simulate_batch(controller: str, plants: Sequence[ArmParameters] | Mapping[st
     result = BatchResult(probe.name, preset, tuple(probe.diagnostic_labels), arms, settings,
                          [None] * n, np.full(n, np.nan), np.zeros(n, dtype=int),
                          {name: np.full(n, np.nan) for name in METRIC_NAMES},
-                         [None] * n if record else None, shapes)
+                         [None] * n if record else None, shapes, run)
     keys = np.stack([settings['rate'], settings['duration'], settings['delay_steps'],
                      settings['substeps']], axis=1)
     groups = np.unique(keys, axis=0)

@@ -64,6 +64,18 @@ class Disturbance:
         return tuple(abs(a.constant) + abs(a.step) + sum(abs(s.amplitude) for s in a.sinusoids)
                      for a in (self.phi, self.ell))
 
+    def scaled(self, scale: float) -> Disturbance:
+        """
+        Give this shape with every amplitude, constant and step times scale.
+
+        The plant node's custom case takes it; it equals ScaledDisturbance to rounding.
+        """
+        def axis(a: AxisDisturbance) -> AxisDisturbance:
+            return AxisDisturbance(tuple(Sinusoid(scale * s.amplitude, s.frequency, s.phase)
+                                         for s in a.sinusoids),
+                                   scale * a.constant, scale * a.step, a.step_time)
+        return Disturbance(axis(self.phi), axis(self.ell))
+
 
 @dataclass(frozen=True)
 class ScaledDisturbance:

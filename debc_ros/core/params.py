@@ -111,3 +111,14 @@ def validate_all(specs: Iterable[ParamSpec], values: Mapping[str, Any]) -> dict[
     for name, value in values.items():
         result[name] = by_name[name].validate(value)
     return result
+
+
+def ros_value(value: Any) -> str:
+    """Render a value as ROS reads it from ``-p name:=value`` and from a parameter file."""
+    if isinstance(value, (bool, np.bool_)):
+        return 'true' if value else 'false'
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return '[' + ', '.join(ros_value(v) for v in value) + ']'
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))
+    return str(value)

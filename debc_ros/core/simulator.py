@@ -28,15 +28,14 @@ import math
 from typing import Any
 
 from debc_ros.core.controllers import Controller, make_controller
-from debc_ros.core.disturbance import Disturbance, disturbance_case
+from debc_ros.core.disturbance import Disturbance
 from debc_ros.core.metrics import compute_metrics, TrackingMetrics
 from debc_ros.core.model import ArmParameters, lumped_disturbance, NOMINAL_PARAMETERS
 from debc_ros.core.model import PlantLimits, PlantStateError, rk4_step, TRUE_PARAMETERS
 from debc_ros.core.model import UNLIMITED
 from debc_ros.core.reference import SinusoidReference
+from debc_ros.core.run import REST_AT_START, Run
 import numpy as np
-
-REST_AT_START = (math.pi, 0.0, 1.0, 0.0)
 
 
 @dataclass
@@ -56,9 +55,11 @@ class SimResult:
     settings: dict[str, Any] = field(default_factory=dict)
     #: t_k (s) of the sample whose command was not finite or whose plant step failed.
     failure_time: float | None = None
+    #: The run simulated (the offline twin of a live one).
+    run: Run | None = None
 
 
-def simulate(controller: str | Controller, case: str | Disturbance = 'disturbed',
+def simulate(controller: str | Controller | Run, case: str | Disturbance = 'disturbed',
              duration: float = 10.0, rate: float = 1000.0, delay_steps: int = 0,
              preset: str | None = None, gains: dict | None = None,
              x0: tuple[float, float, float, float] = REST_AT_START,
@@ -68,17 +69,30 @@ def simulate(controller: str | Controller, case: str | Disturbance = 'disturbed'
     """
     Run one closed loop; a plant failure ends the run early and is reported, not raised.
 
+    Give a Run, or a law (a name, or a Controller object that keeps its own settings) and the
+    Run's fields as arguments. A live Run is simulated as its offline twin (``Run.twin``).
     ``limits`` are the arm's end stops and current limits (the default is the paper's model,
     without either); the recorded input u is the applied, saturated one. A law built here by name
-    is told the same limits; a Controller passed in keeps its own.
+    is told the same limits.
     """
+    if isinstance(controller, Run):
+        return _simulate(controller.twin(), None)
+    run = Run(controller.name if isinstance(controller, Controller) else controller, case,
+              preset=preset, gains=gains or {}, plant=plant, model=model, limits=limits,
+              reference=reference or SinusoidReference(), x0=x0, rate=rate,
+              delay_steps=delay_steps, duration=duration, substeps=substeps,
+              transient=transient)
+    return _simulate(run, controller if isinstance(controller, Controller) else None)
+
+
+def _simulate(run: Run, ctl: Controller | None) -> SimResult:
+    duration, rate, delay_steps = run.duration, run.rate, run.delay_steps
+    substeps, transient, limits, x0 = run.substeps, run.transient, run.limits, run.x0
+    plant, reference, preset = run.arm(), run.reference, run.preset
     period = 1.0 / rate
-    if isinstance(controller, Controller):
-        ctl = controller
-    else:
-        ctl = make_controller(controller, period, preset, model, limits, **(gains or {}))
-    disturbance = disturbance_case(case) if isinstance(case, str) else case
-    reference = reference or SinusoidReference()
+    if ctl is None:
+        ctl = make_controller(run.law, period, preset, run.model, limits, **run.gains)
+    disturbance = run.disturbance()
     n = int(round(duration * rate))
     t, xs, qd, us, ws, diag = [], [], [], [], [], []
     x = tuple(float(v) for v in x0)
@@ -129,6 +143,6 @@ def simulate(controller: str | Controller, case: str | Disturbance = 'disturbed'
     return SimResult(ctl.name, t, xs, qd, us, ws, diag,
                      tuple(ctl.diagnostic_labels), metrics, failure,
                      {'rate': rate, 'delay_steps': delay_steps, 'duration': duration,
-                      'case': case if isinstance(case, str) else 'custom', 'preset': preset,
+                      'case': run.case_name(), 'preset': preset,
                       'substeps': substeps, 'ell_limits': limits.ell,
-                      'effort_limits': limits.effort}, failure_time)
+                      'effort_limits': limits.effort}, failure_time, run)

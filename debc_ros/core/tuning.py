@@ -48,8 +48,8 @@ from debc_ros.core.metrics import compute_metrics
 from debc_ros.core.model import TRUE_PARAMETERS
 from debc_ros.core.reference import SinusoidReference
 from debc_ros.core.reproduction import TRACKS_WELL
+from debc_ros.core.run import REST_AT_START, Run
 from debc_ros.core.sampled import check_loop, feedforward_input
-from debc_ros.core.simulator import REST_AT_START
 import numpy as np
 
 __all__ = ['Evaluation', 'Knob', 'SearchSpace', 'TuningProblem', 'draw_plants', 'space',
@@ -73,6 +73,13 @@ INFEASIBLE = 1.0e3
 UNSTABLE = 2.0e3
 #: Instants (s) of the reference along which the loop is checked, besides the start from rest.
 CHECK_TIMES = tuple(0.1 * k for k in range(10))
+
+
+def training_run(law: str, gains: Mapping[str, Any] | None = None,
+                 plants: Any = TRUE_PARAMETERS) -> Run:
+    """Describe the runs a tune costs and checks: the disturbed case at RATE with DELAY_STEPS."""
+    return Run(law, CASE, gains=dict(gains or {}), plant=plants, rate=RATE,
+               delay_steps=DELAY_STEPS, duration=DURATION, transient=TRANSIENT)
 
 
 def space(law: str) -> SearchSpace:
@@ -217,9 +224,8 @@ def evaluate(problem: TuningProblem, law: str, candidates: Sequence[Mapping[str,
         per = problem.plants + 1
         plants = {c: np.tile(np.append(problem.train[c], getattr(TRUE_PARAMETERS, c)),
                              len(stable)) for c in COEFFICIENTS}
-        result = simulate_batch(law, plants, CASE, duration=DURATION, rate=RATE,
-                                delay_steps=DELAY_STEPS, transient=TRANSIENT,
-                                gains=stack_gains([candidates[i] for i in stable], per))
+        result = simulate_batch(training_run(
+            law, stack_gains([candidates[i] for i in stable], per), plants))
         runs = run_costs(result.metrics, result.failed).reshape(len(stable), per)
         objective[stable] = runs[:, :-1].mean(axis=1)
         true = np.arange(len(stable)) * per + per - 1

@@ -41,9 +41,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from debc_ros.contract import PlantState, PlantStatus
-from debc_ros.core.disturbance import Disturbance
-from debc_ros.core.model import (ArmParameters, check_state, lumped_disturbance,
-                                 plant_step, PlantLimits, PlantStateError, UNLIMITED)
+from debc_ros.core.model import check_state, lumped_disturbance, plant_step, PlantStateError
+from debc_ros.core.run import Run
 
 __all__ = ['COUNTERS', 'MAX_CATCHUP_SECONDS', 'PlantLoop', 'RESET_GRACE', 'SAFE_INPUT', 'Step',
            'TIMEOUT_ACTIONS', 'Update']
@@ -97,21 +96,32 @@ class Update:
 class PlantLoop:
     """Arm state, plant time, latched input and watchdog of the simulated arm."""
 
-    def __init__(self, params: ArmParameters, disturbance: Disturbance, x0: State, rate: float,
-                 lockstep: bool, command_timeout: float, hold_until_command: bool = True,
+    def __init__(self, run: Run, command_timeout: float, hold_until_command: bool = True,
                  end_time: float = 0.0, start_ns: int = 0, with_disturbance: bool = True,
-                 limits: PlantLimits = UNLIMITED, timeout_action: str = 'zero',
-                 latch_delay_ns: int = 0, recorder_lag: int = 0) -> None:
-        check_state(tuple(float(v) for v in x0), 0.0)
+                 timeout_action: str = 'zero', latch_delay_ns: int = 0,
+                 recorder_lag: int = 0) -> None:
+        """
+        Simulate run's arm (plant, disturbance, x_0, limits) at its rate, in its mode.
+
+        The rest are the node's loop settings (docs/nodes.md); the law of run is the
+        controller's business.
+        """
+        check_state(tuple(float(v) for v in run.x0), 0.0)
         if timeout_action not in TIMEOUT_ACTIONS:
             msg = (f'timeout_action must be one of {", ".join(TIMEOUT_ACTIONS)}, got '
                    f'{timeout_action!r}')
             raise ValueError(msg)
-        self.limits = limits
+        if not run.live:
+            msg = 'the plant loop runs a live run: give mode lockstep or realtime'
+            raise ValueError(msg)
+        self.run = run
+        self.limits = run.limits
         self.timeout_action = timeout_action
-        self.params = params
-        self.disturbance = disturbance
-        self.x0: State = tuple(float(v) for v in x0)
+        self.params = run.arm()
+        self.disturbance = run.disturbance()
+        self.x0: State = tuple(float(v) for v in run.x0)
+        rate = float(run.rate)
+        lockstep = run.mode == 'lockstep'
         self.rate = rate
         self.dt = 1.0 / rate
         self.period_ns = round(1e9 / rate)

@@ -60,6 +60,7 @@ from debc_ros.core.disturbance import (AxisDisturbance, CASES, Disturbance, dist
 from debc_ros.core.model import (ArmParameters, DEFAULT_EFFORT_LIMITS, DEFAULT_ELL_LIMITS,
                                  PlantLimits, PlantStateError, TRUE_PARAMETERS)
 from debc_ros.core.params import ParameterError, ParamSpec
+from debc_ros.core.run import Run
 from debc_ros.nodes.conversions import (command_from_cdr, CommandLengthError,
                                         CommandValueError, DEPTH, fill_stamped, joint_state_cdr,
                                         LATCHED, ns_to_time, stamped_array_msg, stamped_from_msg,
@@ -215,13 +216,14 @@ class PlantSimulator(SetupNode):
             if len(p['x0']) != 4:
                 msg = f'x0 must have 4 elements [phi, phi_dot, ell, ell_dot], got {p["x0"]}'
                 raise ParameterError(msg)
-            self.loop = PlantLoop(ArmParameters(**arm), disturbance, tuple(p['x0']), p['rate'],
-                                  self.lockstep, p['command_timeout'],
-                                  p['wait_for_first_command'], p['end_time'],
+            plant_run = Run(case=disturbance, plant=ArmParameters(**arm), x0=tuple(p['x0']),
+                            rate=p['rate'], mode=p['mode'],
+                            limits=PlantLimits.from_lists(p['ell_limits'], p['effort_limits']),
+                            namespace=self.get_namespace())
+            self.loop = PlantLoop(plant_run, p['command_timeout'], p['wait_for_first_command'],
+                                  p['end_time'],
                                   0 if self.lockstep else time.time_ns() // period_ns * period_ns,
-                                  p['publish_disturbance'],
-                                  PlantLimits.from_lists(p['ell_limits'], p['effort_limits']),
-                                  p['timeout_action'],
+                                  p['publish_disturbance'], p['timeout_action'],
                                   0 if self.lockstep else round(p['latch_phase'] * period_ns),
                                   p['recorder_lag'] if self.lockstep else 0)
             if self.loop.limits.ell is not None and not \

@@ -35,7 +35,7 @@ from dataclasses import dataclass, replace
 import math
 from typing import Any, Callable, Iterable, Mapping
 
-from debc_ros.core.params import ParameterError, ParamSpec
+from debc_ros.core.params import ParameterError, ParamSpec, ros_value
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
@@ -176,16 +176,6 @@ def usage(executable: str, summary: str, sections: Iterable[tuple[str, list[str]
     return '\n'.join(out)
 
 
-def _yaml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, (list, tuple)):
-        return '[' + ', '.join(_yaml_value(v) for v in value) + ']'
-    if isinstance(value, float):
-        return repr(value)
-    return str(value)
-
-
 def parameter_file(node_name: str, header: str,
                    entries: Iterable[tuple[str, ParamSpec, Any]]) -> str:
     """
@@ -211,7 +201,7 @@ def parameter_file(node_name: str, header: str,
         bounds = ''
         if spec.minimum is not None or spec.maximum is not None:
             bounds = f' [{spec.minimum}, {spec.maximum}]'
-        text = f'{key}: {_yaml_value(value)}'
+        text = f'{key}: {ros_value(value)}'
         lines.append(f'    {"  " * len(opened)}{text:<24} # {spec.description}{bounds}')
     return '\n'.join(lines) + '\n'
 

@@ -29,7 +29,8 @@ import sys
 import types
 
 from debc_ros.core.controllers import make_controller, REGISTRY
-from debc_ros.core.model import ArmParameters
+from debc_ros.core.model import ArmParameters, PlantLimits
+from debc_ros.core.run import Run
 from debc_ros.nodes import controller, plant_simulator, trajectory_generator
 from debc_ros.nodes.trajectory_generator import reference_from_values
 import node_harness as harness
@@ -107,6 +108,29 @@ def test_every_key_is_a_declared_parameter_with_a_valid_value(name):
             gains = {k[len(law) + 1:]: v for k, v in values.items() if k.startswith(law + '.')}
             preset = gains.pop('preset', None)
             make_controller(law, 1.0 / values.get('rate', 1000.0), preset, **gains)
+
+
+MODULES = {'plant_simulator': plant_simulator, 'trajectory_generator': trajectory_generator,
+           'controller': controller}
+
+
+@pytest.mark.parametrize('run', [
+    Run('adaptive', 'nominal', preset='fair', gains={'k1': 20.0}, mode='lockstep',
+        plant=ArmParameters(alpha_m=0.4), limits=PlantLimits((0.9, 1.4), (300.0, 400.0))),
+    Run('smc', 'disturbed', disturbance_scale=0.5, mode='realtime', namespace='a', rate=500.0),
+], ids=['lockstep', 'realtime-scaled'])
+def test_a_runs_parameter_file_is_declared_parameters_with_valid_values(run, tmp_path):
+    data = yaml.safe_load(run.write_parameters(tmp_path / 'parameters.yaml').read_text())
+    prefix = '/a/' if run.namespace else '/'
+    assert set(data) == {prefix + n for n in MODULES}
+    for node, module in MODULES.items():
+        values = data[prefix + node]['ros__parameters']
+        declared = module.declared_parameters()
+        assert not set(values) - set(declared), f'{node}: {set(values) - set(declared)}'
+        for key, value in values.items():
+            assert value == [] or ros_accepts(declared[key], value), f'{node}: {key}: {value!r}'
+            declared[key].validate(value)
+    assert data[prefix + 'controller']['ros__parameters']['controller_type'] == run.law
 
 
 def test_controller_yaml_is_the_generated_one():

@@ -22,6 +22,7 @@ from debc_ros.core.disturbance import disturbance_case
 from debc_ros.core.model import (plant_step, PlantLimits, PlantStateError, TRUE_PARAMETERS,
                                  UNLIMITED)
 from debc_ros.core.reference import SinusoidReference
+from debc_ros.core.run import Run
 from debc_ros.core.simulator import REST_AT_START, simulate
 from debc_ros.nodes.plant_loop import (MAX_CATCHUP_SECONDS, PlantLoop, RESET_GRACE, SAFE_INPUT,
                                        Step, Update)
@@ -34,11 +35,17 @@ START_NS = 1_700_000_000_000_000_000   # a grid instant of the system clock
 MAX_CATCHUP = round(MAX_CATCHUP_SECONDS * RATE)
 
 
-def loop(lockstep: bool, **kwargs) -> PlantLoop:
+def loop(lockstep: bool, limits: PlantLimits = UNLIMITED, **kwargs) -> PlantLoop:
     settings = {'command_timeout': 0.1, 'hold_until_command': True}
     settings.update(kwargs)
-    return PlantLoop(TRUE_PARAMETERS, disturbance_case('disturbed'), REST_AT_START, RATE,
-                     lockstep, start_ns=0 if lockstep else START_NS, **settings)
+    return PlantLoop(arm(lockstep, limits=limits), start_ns=0 if lockstep else START_NS,
+                     **settings)
+
+
+def arm(lockstep: bool, rate: float = RATE, x0=REST_AT_START, limits=UNLIMITED) -> Run:
+    """Describe the paper's disturbed arm, as the plant node describes it."""
+    return Run(case='disturbed', plant=TRUE_PARAMETERS, x0=x0, rate=rate, limits=limits,
+               mode='lockstep' if lockstep else 'realtime')
 
 
 def test_lockstep_steps_equal_simulate_without_delay():
@@ -387,8 +394,7 @@ def test_a_latch_delay_of_a_period_or_more_is_refused():
 
 
 def test_defaults_hold_a_realtime_plant_at_x0_on_the_clock_from_0():
-    plant = PlantLoop(TRUE_PARAMETERS, disturbance_case('disturbed'), REST_AT_START, RATE,
-                      False, 0.1)
+    plant = PlantLoop(arm(False), 0.1)
     assert plant.rate == RATE and plant.lockstep is False and plant.timeout_action == 'zero'
     assert plant.current() == Step(0, REST_AT_START, SAFE_INPUT)
     # Waiting for the first command: x_0 is held (not integrated), stamped on the grid from 0;
@@ -400,8 +406,7 @@ def test_defaults_hold_a_realtime_plant_at_x0_on_the_clock_from_0():
     out = plant.tick(5 * PERIOD_NS, now=0.0)
     assert len(out.disturbance) == 2 and plant.counts['steps'] == 2
     # No end_time: a lockstep plant never finishes.
-    plant = PlantLoop(TRUE_PARAMETERS, disturbance_case('disturbed'), REST_AT_START, 100.0,
-                      True, 0.1)
+    plant = PlantLoop(arm(True, 100.0), 0.1)
     for _ in range(150):
         plant.advance(SAFE_INPUT)
     assert plant.counts['steps'] == 150 and not plant.finished()
@@ -420,16 +425,14 @@ def test_without_hold_the_realtime_plant_integrates_from_the_first_tick():
 
 def test_x0_and_timeout_action_are_checked():
     with pytest.raises(PlantStateError, match=r'^arm length ell=0 m <= 0 at t=0\.000000 s'):
-        PlantLoop(TRUE_PARAMETERS, disturbance_case('disturbed'), (0.0, 0.0, 0.0, 0.0), RATE,
-                  True, 0.1)
+        PlantLoop(arm(True, x0=(0.0, 0.0, 0.0, 0.0)), 0.1)
     with pytest.raises(ValueError, match='^timeout_action must be one of brake, zero, got '
                                          "'hold'$"):
         loop(True, timeout_action='hold')
 
 
 def test_lockstep_stamps_are_plant_time_whatever_start_ns():
-    plant = PlantLoop(TRUE_PARAMETERS, disturbance_case('disturbed'), REST_AT_START, 286.0,
-                      True, 0.1, start_ns=START_NS)
+    plant = PlantLoop(arm(True, 286.0), 0.1, start_ns=START_NS)
     assert plant.current().stamp_ns == 0
     plant.advance((0.0, 0.0))
     out = plant.advance((0.0, 0.0))
@@ -607,8 +610,7 @@ def test_lockstep_finishes_at_the_step_nearest_end_time():
     # dt = 1/1024 s is exact in binary, so end_time half-way between two steps is a true tie;
     # it ends at the earlier step.
     for end_steps, steps in ((4.5, 4), (4.6, 5), (4.4, 4)):
-        plant = PlantLoop(TRUE_PARAMETERS, disturbance_case('disturbed'), REST_AT_START,
-                          1024.0, True, 0.1, end_time=end_steps / 1024.0)
+        plant = PlantLoop(arm(True, 1024.0), 0.1, end_time=end_steps / 1024.0)
         for _ in range(10):
             plant.advance((0.0, 0.0))
         assert plant.counts['steps'] == steps and plant.finished()

@@ -24,7 +24,7 @@ import time
 from typing import Any, Callable
 
 from debc_ros.apps.cli import dask_client, hold_sigint, Progress, shut_down
-from debc_ros.core.batch import COEFFICIENTS, METRIC_NAMES, simulate_batch
+from debc_ros.core.batch import METRIC_NAMES, simulate_batch
 import numpy as np
 
 from .report import summarize, write_report
@@ -38,11 +38,7 @@ def run_chunk(spec: SweepSpec, controller: int, start: int, stop: int) -> dict[s
     wall, cpu = time.perf_counter(), time.process_time()
     ctl = spec.controllers[controller]
     values = draw_samples(spec, start, stop)
-    result = simulate_batch(ctl.name, {c: values[c] for c in COEFFICIENTS}, spec.case,
-                            disturbance_scale=values['disturbance_scale'],
-                            duration=spec.duration, rate=values['rate'],
-                            delay_steps=values['delay_steps'], substeps=values['substeps'],
-                            preset=ctl.preset, gains=dict(ctl.gains), transient=spec.transient)
+    result = simulate_batch(spec.run(ctl, values))
     columns: dict[str, Any] = {
         'controller': [ctl.name] * (stop - start), 'preset': [ctl.preset] * (stop - start),
         'sample': np.arange(start, stop)}

@@ -26,6 +26,7 @@ from debc_ros.core.controllers import REGISTRY
 from debc_ros.core.disturbance import CASES, Disturbance, disturbance_from_lists
 from debc_ros.core.model import TRUE_PARAMETERS
 from debc_ros.core.reproduction import TRACKS_WELL
+from debc_ros.core.run import Run
 import numpy as np
 
 __all__ = ['ControllerSpec', 'draw_samples', 'load_spec', 'parse_spec', 'SpecError',
@@ -97,6 +98,14 @@ class SweepSpec:
     @property
     def varied(self) -> tuple[str, ...]:
         return tuple(name for name in DRAWN if self.draws[name].varies)
+
+    def run(self, controller: ControllerSpec, values: Mapping[str, Any]) -> Run:
+        """Give samples drawn by draw_samples (arrays per sample, or numbers) as a Run."""
+        return Run(controller.name, self.case, values['disturbance_scale'], controller.preset,
+                   dict(controller.gains), {c: values[c] for c in COEFFICIENTS},
+                   rate=values['rate'], delay_steps=values['delay_steps'],
+                   substeps=values['substeps'], duration=self.duration,
+                   transient=self.transient)
 
     def chunks(self) -> list[tuple[int, int, int]]:
         """Return (controller index, first sample, end sample) of every task, in row order."""

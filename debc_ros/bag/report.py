@@ -195,18 +195,7 @@ def write_report(out_dir: Path, runs: list[RunSummary], title: str,
     lines += ['', 'Steady state after the first second; "var" is the input\'s total variation '
               'per second. "offline" repeats the run in the offline simulator with the same '
               'gains, rate and delay semantics.', '']
-    rows = []
-    for r in runs:
-        for source, m in (('ROS', r.metrics), ('offline', r.offline)):
-            if source == 'offline' and m is None and not r.offline_note:
-                continue
-            if m is None:
-                why = r.note if source == 'ROS' else r.offline_note
-                cells = [f'failed: {why}'] + [''] * (len(HEADINGS) - 1)
-            else:
-                cells = [_fmt(k, m[k]) for k in TABLE_KEYS]
-            rows.append([r.title, r.case, source, *cells])
-    lines += table(('controller', 'case', 'source', *HEADINGS), rows)
+    lines += _metrics_table(runs)
     lines += ['', '## Claims of section 5', '']
     lines += table(('claim', 'verdict', 'why'),
                    ([f'({v.claim}) {CLAIMS[v.claim]}', v.text, v.reason] for v in verdicts))
@@ -220,17 +209,47 @@ def write_report(out_dir: Path, runs: list[RunSummary], title: str,
                        ([f'({v.claim})', v.text, v.reason] for v in preset_verdicts[preset]))
     lines += ['', 'docs/reproduction.md repeats these verdicts at lower sample rates with the '
               'offline simulator.', '']
+    lines += _overlay_section(out_dir, runs)
+    lines += _runs_section(out_dir, runs)
+    report = out_dir / 'report.md'
+    report.write_text('\n'.join(lines))
+    _write_data(out_dir, runs, settings, verdicts, preset_verdicts)
+    return report
+
+
+def _metrics_table(runs: list[RunSummary]) -> list[str]:
+    """Tabulate every run's metrics, ROS and offline."""
+    rows = []
+    for r in runs:
+        for source, m in (('ROS', r.metrics), ('offline', r.offline)):
+            if source == 'offline' and m is None and not r.offline_note:
+                continue
+            if m is None:
+                why = r.note if source == 'ROS' else r.offline_note
+                cells = [f'failed: {why}'] + [''] * (len(HEADINGS) - 1)
+            else:
+                cells = [_fmt(k, m[k]) for k in TABLE_KEYS]
+            rows.append([r.title, r.case, source, *cells])
+    return table(('controller', 'case', 'source', *HEADINGS), rows)
+
+
+def _overlay_section(out_dir: Path, runs: list[RunSummary]) -> list[str]:
     overlays = overlay_figures(out_dir, runs)
-    if overlays:
-        lines += ['## Every controller overlaid', '']
-        for case, omitted, path in overlays:
-            lines.append(f'![{path.stem}]({_relative(path, out_dir)})')
-            if omitted and path.stem == f'{OVERLAYS[0][0]}_{case}':
-                lines.append('')
-                lines.append(f'Not drawn in the {case} case (the run failed): '
-                             + ', '.join(omitted) + '.')
+    if not overlays:
+        return []
+    lines = ['## Every controller overlaid', '']
+    for case, omitted, path in overlays:
+        lines.append(f'![{path.stem}]({_relative(path, out_dir)})')
+        if omitted and path.stem == f'{OVERLAYS[0][0]}_{case}':
             lines.append('')
-    lines += ['## Runs', '']
+            lines.append(f'Not drawn in the {case} case (the run failed): '
+                         + ', '.join(omitted) + '.')
+        lines.append('')
+    return lines
+
+
+def _runs_section(out_dir: Path, runs: list[RunSummary]) -> list[str]:
+    lines = ['## Runs', '']
     for r in runs:
         lines += [f'### {r.title}, {r.case}', '', f'Bag: `{_relative(r.bag, out_dir)}`'
                   + (f' ({r.note})' if r.note else ''), '']
@@ -246,8 +265,12 @@ def write_report(out_dir: Path, runs: list[RunSummary], title: str,
         for fig in r.figures:
             lines.append(f'![{r.controller} {r.case} {fig.stem}]({_relative(fig, out_dir)})')
         lines.append('')
-    report = out_dir / 'report.md'
-    report.write_text('\n'.join(lines))
+    return lines
+
+
+def _write_data(out_dir: Path, runs: list[RunSummary], settings: dict[str, Any], verdicts,
+                preset_verdicts: dict) -> None:
+    """Write metrics.json and summary.csv beside the report."""
     payload = {'settings': settings,
                'runs': [{'controller': r.controller, 'case': r.case,
                          'bag': _relative(r.bag, out_dir), 'metrics': r.metrics,
@@ -269,4 +292,3 @@ def write_report(out_dir: Path, runs: list[RunSummary], title: str,
                 if m is not None:
                     writer.writerow([r.controller, r.case, source,
                                      *(m[k] for k in TABLE_KEYS), r.preset, r.variant])
-    return report

@@ -385,6 +385,35 @@ def simulate_batch(controller: str | Run,
     if len(arms) != n:
         msg = f'got {len(arms)} plants for {n} runs'
         raise ValueError(msg)
+    shapes, index = _shapes(case, cases_in, n)
+    settings = _settings(n, rate=rate, duration=duration, delay_steps=delay_steps,
+                         substeps=substeps, disturbance_scale=disturbance_scale)
+    # Build once up front so that a bad name, preset or gain fails before any stepping.
+    probe = make_controller(controller, 1.0 / float(settings['rate'][0]), preset, model,
+                            limits, **(gains or {}))
+    preset = preset or probe.default_preset
+    disturbance = _Disturbance(shapes, index, settings['disturbance_scale'])
+    reference = reference or SinusoidReference()
+    result = BatchResult(probe.name, preset, tuple(probe.diagnostic_labels), arms, settings,
+                         [None] * n, np.full(n, np.nan), np.zeros(n, dtype=int),
+                         {name: np.full(n, np.nan) for name in METRIC_NAMES},
+                         [None] * n if record else None, shapes, run)
+    keys = np.stack([settings['rate'], settings['duration'], settings['delay_steps'],
+                     settings['substeps']], axis=1)
+    for key in np.unique(keys, axis=0):
+        members = np.flatnonzero(np.all(keys == key, axis=1))
+        rate_g, duration_g = float(key[0]), float(key[1])
+        group_gains = {name: v[members] for name, v in per_run.items()}
+        ctl = make_controller(controller, 1.0 / rate_g, preset, model, limits,
+                              **{**gains, **group_gains})
+        _Group(ctl, members, arms.take(members), disturbance.take(members), rate_g,
+               duration_g, int(key[2]), int(key[3]), x0, reference, transient, result,
+               limits, group_gains).run()
+    return result
+
+
+def _shapes(case: Any, cases_in: list | None, n: int) -> tuple[list, np.ndarray]:
+    """Give the distinct disturbance shapes of a batch and each run's index into them."""
     shapes, index = [], np.zeros(n, dtype=int)
     seen: dict = {}
     for i, c in enumerate(cases_in if cases_in is not None else [case]):
@@ -398,13 +427,13 @@ def simulate_batch(controller: str | Run,
     if cases_in is not None and len(cases_in) != n:
         msg = f'got {len(cases_in)} cases for {n} runs'
         raise ValueError(msg)
-    settings = {
-        'rate': _per_run('rate', rate, n),
-        'duration': _per_run('duration', duration, n),
-        'delay_steps': _per_run('delay_steps', delay_steps, n, int),
-        'substeps': _per_run('substeps', substeps, n, int),
-        'disturbance_scale': _per_run('disturbance_scale', disturbance_scale, n),
-    }
+    return shapes, index
+
+
+def _settings(n: int, **values: Any) -> dict[str, np.ndarray]:
+    """Give the per-run settings as (n,) arrays, checked."""
+    settings = {name: _per_run(name, value, n, int if name in ('delay_steps', 'substeps')
+                               else float) for name, value in values.items()}
     for name in ('rate', 'duration'):
         if not np.all(settings[name] > 0.0) or not np.all(np.isfinite(settings[name])):
             msg = f'{name} must be finite and > 0'
@@ -415,155 +444,160 @@ def simulate_batch(controller: str | Run,
     if not np.all(np.isfinite(settings['disturbance_scale'])):
         msg = 'disturbance_scale must be finite'
         raise ValueError(msg)
-    # Build once up front so that a bad name, preset or gain fails before any stepping.
-    probe = make_controller(controller, 1.0 / float(settings['rate'][0]), preset, model,
-                            limits, **(gains or {}))
-    preset = preset or probe.default_preset
-    disturbance = _Disturbance(shapes, index, settings['disturbance_scale'])
-    reference = reference or SinusoidReference()
-    result = BatchResult(probe.name, preset, tuple(probe.diagnostic_labels), arms, settings,
-                         [None] * n, np.full(n, np.nan), np.zeros(n, dtype=int),
-                         {name: np.full(n, np.nan) for name in METRIC_NAMES},
-                         [None] * n if record else None, shapes, run)
-    keys = np.stack([settings['rate'], settings['duration'], settings['delay_steps'],
-                     settings['substeps']], axis=1)
-    groups = np.unique(keys, axis=0)
-    for key in groups:
-        members = np.flatnonzero(np.all(keys == key, axis=1))
-        rate_g, duration_g = float(key[0]), float(key[1])
-        group_gains = {name: v[members] for name, v in per_run.items()}
-        ctl = make_controller(controller, 1.0 / rate_g, preset, model, limits,
-                              **{**gains, **group_gains})
-        _run_group(ctl, members, arms.take(members), disturbance.take(members), rate_g,
-                   duration_g, int(key[2]), int(key[3]), x0, reference, transient, result,
-                   limits, group_gains)
-    return result
+    return settings
 
 
-def _run_group(ctl, members: np.ndarray, plant: ArmBatch, disturbance: _Disturbance,
-               rate: float, duration: float, delay_steps: int, substeps: int, x0: tuple,
-               reference, transient: float, result: BatchResult,
-               limits: PlantLimits = UNLIMITED, per_run: dict | None = None) -> None:
-    """Step the runs that share rate, duration, delay and substeps; fill their results."""
-    limited = limits != UNLIMITED
-    period = 1.0 / rate
-    n_steps = int(round(duration * rate))
-    h = period / substeps
-    size = len(members)
-    active = np.arange(size)
-    x = tuple(np.full(size, float(v)) for v in x0)
-    state = ctl.restart(ctl.initial_state(), x, reference(0.0), None, ARRAY)
-    pending: list = [(0.0, 0.0)] * delay_steps
-    sums = _Sums(size)
-    samples = np.zeros(size, dtype=int)
-    threshold = 0.0 + transient
-    k_steady = next((k for k in range(n_steps + 1) if k * period >= threshold), n_steps + 1)
-    metrics_parts: list[tuple[np.ndarray, dict]] = []
-    record = result.records is not None
-    if record:
-        n_diag = len(ctl.diagnostic_labels)
-        rec = {'x': np.full((size, n_steps + 1, 4), np.nan),
-               'q_d': np.full((size, n_steps + 1, 2), np.nan),
-               'u': np.full((size, n_steps + 1, 2), np.nan),
-               'd': np.full((size, n_steps + 1, n_diag), np.nan)}
+class _Group:
+    """The runs of a batch that share rate, duration, delay and substeps, stepped together."""
 
-    def retire(positions: np.ndarray, count: int, messages: list[str], tk: float) -> None:
+    def __init__(self, ctl, members: np.ndarray, plant: ArmBatch, disturbance: _Disturbance,
+                 rate: float, duration: float, delay_steps: int, substeps: int, x0: tuple,
+                 reference, transient: float, result: BatchResult,
+                 limits: PlantLimits = UNLIMITED, per_run: dict | None = None) -> None:
+        self.ctl, self.members, self.plant, self.disturbance = ctl, members, plant, disturbance
+        self.delay_steps, self.substeps, self.reference = delay_steps, substeps, reference
+        self.transient, self.result, self.limits = transient, result, limits
+        self.limited = limits != UNLIMITED
+        self.period = 1.0 / rate
+        self.n_steps = int(round(duration * rate))
+        self.h = self.period / substeps
+        size = len(members)
+        self.active = np.arange(size)
+        self.x = tuple(np.full(size, float(v)) for v in x0)
+        self.state = ctl.restart(ctl.initial_state(), self.x, reference(0.0), None, ARRAY)
+        self.pending: list = [(0.0, 0.0)] * delay_steps
+        self.sums = _Sums(size)
+        self.samples = np.zeros(size, dtype=int)
+        threshold = 0.0 + transient
+        self.k_steady = next((k for k in range(self.n_steps + 1)
+                              if k * self.period >= threshold), self.n_steps + 1)
+        self.metrics_parts: list[tuple[np.ndarray, dict]] = []
+        self.per_run = dict(per_run or {})
+        self.rec = None
+        if result.records is not None:
+            n_diag, steps = len(ctl.diagnostic_labels), self.n_steps + 1
+            self.rec = {'x': np.full((size, steps, 4), np.nan),
+                        'q_d': np.full((size, steps, 2), np.nan),
+                        'u': np.full((size, steps, 2), np.nan),
+                        'd': np.full((size, steps, n_diag), np.nan)}
+
+    def retire(self, positions: np.ndarray, count: int, messages: list[str], tk: float) -> None:
         for p, message in zip(positions, messages):
-            i = members[active[p]]
-            result.failure[i] = message
-            result.failure_time[i] = tk
-        samples[active[positions]] = count
+            i = self.members[self.active[p]]
+            self.result.failure[i] = message
+            self.result.failure_time[i] = tk
+        self.samples[self.active[positions]] = count
 
-    def finish(positions: np.ndarray) -> None:
-        idx = active[positions]
-        metrics_parts.append((idx, sums.take(positions).metrics(samples[idx], k_steady, period,
-                                                                transient)))
+    def finish(self, positions: np.ndarray) -> None:
+        idx = self.active[positions]
+        self.metrics_parts.append((idx, self.sums.take(positions).metrics(
+            self.samples[idx], self.k_steady, self.period, self.transient)))
 
-    per_run = dict(per_run or {})
+    def compact(self, keep: np.ndarray) -> None:
+        """Go on with the kept runs only; the others' metrics are final."""
+        self.finish(np.flatnonzero(~keep))
+        if self.per_run:
+            self.per_run = {name: v[keep] for name, v in self.per_run.items()}
+            self.ctl.set_gains(**self.per_run)
+        self.active = self.active[keep]
+        self.x = _take(self.x, keep)
+        self.state = _take(self.state, keep)
+        self.pending = _take(self.pending, keep)
+        self.plant = self.plant.take(keep)
+        self.disturbance = self.disturbance.take(keep)
+        self.sums = self.sums.take(keep)
 
-    def compact(keep: np.ndarray) -> None:
-        nonlocal active, x, state, pending, plant, disturbance, sums, per_run
-        finish(np.flatnonzero(~keep))
-        if per_run:
-            per_run = {name: v[keep] for name, v in per_run.items()}
-            ctl.set_gains(**per_run)
-        active = active[keep]
-        x = _take(x, keep)
-        state = _take(state, keep)
-        pending = _take(pending, keep)
-        plant = plant.take(keep)
-        disturbance = disturbance.take(keep)
-        sums = sums.take(keep)
+    def command(self, k: int, tk: float, ref):
+        """Give the law's output at t_k, runs with a non-finite one retired (None: none left)."""
+        out = self.ctl.step(self.state, tk, self.x, ref, ARRAY)
+        finite = np.isfinite(out.u1) & np.isfinite(out.u2)
+        if not finite.all():
+            finite = np.broadcast_to(finite, (len(self.active),))
+            bad = np.flatnonzero(~finite)
+            u1b, u2b = (np.broadcast_to(u, (len(self.active),)) for u in (out.u1, out.u2))
+            self.retire(bad, k, [f'{self.ctl.name} produced a non-finite input '
+                                 f'{(float(u1b[p]), float(u2b[p]))} at t={tk:.6f} s'
+                                 for p in bad], tk)
+            out = _take(out, finite)
+            self.compact(finite)
+            if not len(self.active):
+                return None
+        return out
 
-    with np.errstate(all='ignore'):
-        for k in range(n_steps + 1):
-            tk = k * period
-            ref = reference(tk)
-            out = ctl.step(state, tk, x, ref, ARRAY)
-            u1c, u2c = out.u1, out.u2
-            finite = np.isfinite(u1c) & np.isfinite(u2c)
-            if not finite.all():
-                finite = np.broadcast_to(finite, (len(active),))
-                bad = np.flatnonzero(~finite)
-                u1b, u2b = (np.broadcast_to(u, (len(active),)) for u in (u1c, u2c))
-                retire(bad, k, [f'{ctl.name} produced a non-finite input '
-                                f'{(float(u1b[p]), float(u2b[p]))} at t={tk:.6f} s'
-                                for p in bad], tk)
-                out = _take(out, finite)
-                compact(finite)
-                if not len(active):
+    def record(self, k: int, ref, u1, u2, diagnostics) -> None:
+        rec, at = self.rec, self.active
+        rec['x'][at, k] = np.stack(self.x, axis=1)
+        rec['q_d'][at, k] = ref.q
+        rec['u'][at, k, 0], rec['u'][at, k, 1] = u1, u2
+        for c, value in enumerate(diagnostics):
+            rec['d'][at, k, c] = value
+
+    def integrate(self, k: int, tk: float, u1, u2) -> bool:
+        """Step the plant over [t_k, t_k+1); retire the runs that failed; False if none left."""
+        x_start = x = self.x
+        failed = None
+        for j in range(self.substeps):
+            check = _StageCheck()
+            x = rk4_kernel(self.plant, x, u1, u2, tk + j * self.h, self.h, self.disturbance,
+                           ARRAY, check)
+            bad = _outside(x)
+            if check.bad is not None:
+                bad |= check.bad
+            failed = bad if failed is None else (failed | bad)
+            if self.limited:
+                x = _stop(self.limits, x)
+        self.x = x
+        if failed.any():
+            positions = np.flatnonzero(failed)
+            self.retire(positions, k + 1,
+                        [_plant_message(self.plant, self.disturbance, x_start, u1, u2, p, tk,
+                                        self.h, self.substeps, self.limits)
+                         for p in positions], tk)
+            self.compact(~failed)
+        return bool(len(self.active))
+
+    def run(self) -> None:
+        with np.errstate(all='ignore'):
+            for k in range(self.n_steps + 1):
+                tk = k * self.period
+                ref = self.reference(tk)
+                out = self.command(k, tk, ref)
+                if out is None:
                     break
-                u1c, u2c = out.u1, out.u2
-            state = out.state
-            if delay_steps:
-                pending.append((u1c, u2c))
-                u1, u2 = pending.pop(0)
-            else:
-                u1, u2 = u1c, u2c
-            if limited:
-                u1, u2 = limits.saturate(u1, u2, ARRAY)
-            sums.add((x[0] - ref.q[0], x[2] - ref.q[1]), (u1, u2), k >= k_steady, k > k_steady)
-            if record:
-                at = active
-                rec['x'][at, k] = np.stack(x, axis=1)
-                rec['q_d'][at, k] = ref.q
-                rec['u'][at, k, 0], rec['u'][at, k, 1] = u1, u2
-                for c, value in enumerate(out.diagnostics):
-                    rec['d'][at, k, c] = value
-            if k == n_steps:
-                samples[active] = k + 1
-                break
-            x_start = x
-            failed = None
-            for j in range(substeps):
-                check = _StageCheck()
-                x = rk4_kernel(plant, x, u1, u2, tk + j * h, h, disturbance, ARRAY, check)
-                bad = _outside(x)
-                if check.bad is not None:
-                    bad |= check.bad
-                failed = bad if failed is None else (failed | bad)
-                if limited:
-                    x = _stop(limits, x)
-            if failed.any():
-                positions = np.flatnonzero(failed)
-                retire(positions, k + 1,
-                       [_plant_message(plant, disturbance, x_start, u1, u2, p, tk, h, substeps,
-                                       limits) for p in positions], tk)
-                compact(~failed)
-                if not len(active):
+                self.state = out.state
+                if self.delay_steps:
+                    self.pending.append((out.u1, out.u2))
+                    u1, u2 = self.pending.pop(0)
+                else:
+                    u1, u2 = out.u1, out.u2
+                if self.limited:
+                    u1, u2 = self.limits.saturate(u1, u2, ARRAY)
+                x = self.x
+                self.sums.add((x[0] - ref.q[0], x[2] - ref.q[1]), (u1, u2), k >= self.k_steady,
+                              k > self.k_steady)
+                if self.rec is not None:
+                    self.record(k, ref, u1, u2, out.diagnostics)
+                if k == self.n_steps:
+                    self.samples[self.active] = k + 1
                     break
-    if len(active):
-        finish(np.arange(len(active)))
-    for idx, part in metrics_parts:
-        for name, values in part.items():
-            result.metrics[name][members[idx]] = values
-    result.samples[members] = samples
-    if record:
-        for p, i in enumerate(members):
-            m = samples[p]
-            t = np.arange(m) * period
-            result.records[i] = RunRecord(t, rec['x'][p, :m], rec['q_d'][p, :m],
-                                          rec['u'][p, :m], rec['d'][p, :m])
+                if not self.integrate(k, tk, u1, u2):
+                    break
+        if len(self.active):
+            self.finish(np.arange(len(self.active)))
+        self.store()
+
+    def store(self) -> None:
+        result, members = self.result, self.members
+        for idx, part in self.metrics_parts:
+            for name, values in part.items():
+                result.metrics[name][members[idx]] = values
+        result.samples[members] = self.samples
+        if self.rec is not None:
+            for p, i in enumerate(members):
+                m = self.samples[p]
+                t = np.arange(m) * self.period
+                result.records[i] = RunRecord(t, self.rec['x'][p, :m], self.rec['q_d'][p, :m],
+                                              self.rec['u'][p, :m], self.rec['d'][p, :m])
 
 
 def _stop(limits: PlantLimits, x: tuple) -> tuple:

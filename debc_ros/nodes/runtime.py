@@ -375,6 +375,40 @@ def _parameter(node: Node, name: str, default: Any) -> Any:
     return node.get_parameter(name).value if node.has_parameter(name) else default
 
 
+def _apply_scheduling(node: SetupNode) -> int | None:
+    """
+    Apply the node's wakeup latency, priority and CPU affinity; say what was applied.
+
+    Give the held /dev/cpu_dma_latency request (to close at exit), if any.
+    """
+    latency_request = None
+    realtime = _parameter(node, 'mode', '') == 'realtime'
+    latency = _parameter(node, 'cpu_wakeup_latency', -1)
+    if latency >= 0 and realtime:
+        latency_request, error = hold_wakeup_latency(latency)
+        if error:
+            node.get_logger().warning(f'cpu_wakeup_latency {latency} not applied ({error}); '
+                                      'the kernel chooses how deep idle CPUs sleep')
+        else:
+            node.get_logger().info(f'every CPU wakes within {latency} us while this node '
+                                   f'runs ({CPU_DMA_LATENCY})')
+    priority = _parameter(node, 'realtime_priority', 0)
+    if priority and realtime:
+        error = set_realtime_priority(priority)
+        if error:
+            node.get_logger().warning(f'realtime_priority {priority} not applied ({error}); '
+                                      'running at normal priority')
+        else:
+            node.get_logger().info(f'every thread runs SCHED_FIFO at priority {priority}')
+    cpus = _parameter(node, 'cpu_affinity', [])
+    if cpus:
+        error = set_cpu_affinity(cpus)
+        node.get_logger().info(f'cpu_affinity {cpus} not applied: {error}' if error else
+                               f'every thread runs on CPU(s) '
+                               f'{sorted(os.sched_getaffinity(0))}')
+    return latency_request
+
+
 def run(node_class: Callable[..., SetupNode], help_text: str,
         args: Sequence[str] | None = None, config: Callable[[], str] | None = None,
         cli: Callable[[list[str]], list[Parameter]] | None = None) -> int:
@@ -415,30 +449,7 @@ def run(node_class: Callable[..., SetupNode], help_text: str,
         # keep the collector from walking it again, which costs tens of ms at a 1 kHz rate.
         gc.collect()
         gc.freeze()
-        realtime = _parameter(node, 'mode', '') == 'realtime'
-        latency = _parameter(node, 'cpu_wakeup_latency', -1)
-        if latency >= 0 and realtime:
-            latency_request, error = hold_wakeup_latency(latency)
-            if error:
-                node.get_logger().warning(f'cpu_wakeup_latency {latency} not applied ({error}); '
-                                          'the kernel chooses how deep idle CPUs sleep')
-            else:
-                node.get_logger().info(f'every CPU wakes within {latency} us while this node '
-                                       f'runs ({CPU_DMA_LATENCY})')
-        priority = _parameter(node, 'realtime_priority', 0)
-        if priority and realtime:
-            error = set_realtime_priority(priority)
-            if error:
-                node.get_logger().warning(f'realtime_priority {priority} not applied ({error}); '
-                                          'running at normal priority')
-            else:
-                node.get_logger().info(f'every thread runs SCHED_FIFO at priority {priority}')
-        cpus = _parameter(node, 'cpu_affinity', [])
-        if cpus:
-            error = set_cpu_affinity(cpus)
-            node.get_logger().info(f'cpu_affinity {cpus} not applied: {error}' if error else
-                                   f'every thread runs on CPU(s) '
-                                   f'{sorted(os.sched_getaffinity(0))}')
+        latency_request = _apply_scheduling(node)
         node.main_loop(executor, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

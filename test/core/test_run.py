@@ -40,6 +40,7 @@ def assert_same_run(batch, i, sim):
     for key, value in theirs.items():
         assert math.isclose(ours[key], value, rel_tol=TOL, abs_tol=1e-12), (i, key)
 
+
 CUSTOM = Disturbance(phi=AxisDisturbance((Sinusoid(5.0, 2.0, 0.3),), constant=1.0),
                      ell=AxisDisturbance(step=3.0, step_time=0.4))
 ARM = ArmParameters(alpha_m=0.4, k_s=0.9)
@@ -54,9 +55,9 @@ def _same(a, b):
 def test_a_run_is_simulates_arguments_bit_for_bit():
     reference = SinusoidReference(JointSinusoid(1.0, 0.5, 3.0), JointSinusoid(0.1, 2.0, 1.1))
     limits = PlantLimits((0.9, 1.3), (300.0, 400.0))
-    kwargs = dict(duration=0.6, rate=500.0, delay_steps=2, preset='fair', gains={'k1': 11.0},
-                  x0=(3.0, 0.1, 1.05, 0.0), plant=ARM, reference=reference, substeps=2,
-                  transient=0.2, limits=limits)
+    kwargs = {'duration': 0.6, 'rate': 500.0, 'delay_steps': 2, 'preset': 'fair',
+              'gains': {'k1': 11.0}, 'x0': (3.0, 0.1, 1.05, 0.0), 'plant': ARM,
+              'reference': reference, 'substeps': 2, 'transient': 0.2, 'limits': limits}
     run = Run('debc', CUSTOM, **kwargs)
     _same(simulate(run), simulate('debc', CUSTOM, **kwargs))
     assert simulate(run).run is run
@@ -71,7 +72,7 @@ def test_a_live_run_is_simulated_as_its_twin():
     _same(simulate(realtime), simulate('smc', 'disturbed', duration=0.4, delay_steps=1))
     offline = Run('smc', duration=0.4)
     assert offline.twin() is offline
-    with pytest.raises(ValueError, match="^mode must be one of offline, lockstep, realtime, "
+    with pytest.raises(ValueError, match='^mode must be one of offline, lockstep, realtime, '
                                          "got 'live'$"):
         Run(mode='live')
 

@@ -42,16 +42,17 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
-__all__ = ['CLOCK', 'COMMANDS', 'CONTROLLER_STATUS', 'CONTROLLER_STATUS_LABELS', 'DIAGNOSTICS_OLD',
-           'DISTURBANCE', 'DISTURBANCE_LABELS', 'in_namespace', 'JOINT_NAMES', 'JOINT_STATES',
-           'labelled_values', 'LATCHED_TOPICS', 'LayoutError', 'LOCKSTEP_COMMAND_TIMEOUT',
-           'lockstep_plant_settings', 'LOOP_STATS_LABELS', 'LOOP_STATS_OLD', 'MARKERS',
-           'namespaces', 'normalize_namespace', 'ORIGIN_SOURCES', 'PAPER_CONTROLLER',
-           'PAPER_PLANT', 'parse_labels', 'parse_window', 'PLANT_STATUS', 'PLANT_STATUS_LABELS',
-           'PlantState', 'PlantStatus', 'PUBLISHED_BY', 'RECORDER_LAG', 'RECORDER_STATUS',
-           'REFERENCE', 'REFERENCE_LABELS', 'relative', 'ROBOT_DESCRIPTION', 'RUN_TOPICS',
-           'SAMPLE_DIM', 'sample_time', 'TELEMETRY', 'TIME', 'TRACKING', 'TRACKING_LABELS',
-           'TYPES', 'window_dims']
+__all__ = ['CLOCK', 'COMMANDS', 'CONTROLLER_STATUS', 'CONTROLLER_STATUS_LABELS',
+           'DIAGNOSTICS_OLD', 'DISTURBANCE', 'DISTURBANCE_LABELS', 'in_namespace', 'JOINT_NAMES',
+           'JOINT_STATES', 'labelled_values', 'LATCHED_TOPICS', 'LayoutError',
+           'LOCKSTEP_COMMAND_TIMEOUT', 'lockstep_plant_settings', 'LOOP_STATS_LABELS',
+           'LOOP_STATS_OLD', 'MARKERS', 'namespaces', 'normalize_namespace', 'ORIGIN_SOURCES',
+           'PAPER_CONTROLLER', 'PAPER_PLANT', 'parse_labels', 'parse_window', 'PLANT_STATUS',
+           'PLANT_STATUS_LABELS', 'PlantState', 'PlantStatus', 'PUBLISHED_BY', 'publishers',
+           'RECORDER_LAG', 'RECORDER_STATUS', 'REFERENCE', 'REFERENCE_LABELS', 'relative',
+           'ROBOT_DESCRIPTION', 'RUN_TOPICS', 'SAMPLE_DIM', 'sample_time', 'SUBSCRIBED_BY',
+           'subscribers', 'TELEMETRY', 'TIME', 'TRACKING', 'TRACKING_LABELS', 'TYPES',
+           'window_dims']
 
 JOINT_NAMES = ('phi', 'ell')
 
@@ -92,6 +93,44 @@ PUBLISHED_BY = {JOINT_STATES: 'plant_simulator', DISTURBANCE: 'plant_simulator',
                 REFERENCE: 'trajectory_generator', COMMANDS: 'controller',
                 TELEMETRY: 'controller', CONTROLLER_STATUS: 'controller',
                 RECORDER_STATUS: 'recorder'}
+
+# The nodes of a run that subscribe each topic, and when: '' always, or only in 'realtime', in
+# 'lockstep', or in a 'recorded lockstep' run (the plant paced by the recorder, recorder_lag > 0,
+# as lockstep_plant_settings(recorded=True) sets). The recorder takes every RUN_TOPICS topic
+# (and /clock when told to record it, besides its time source's on simulated time: not listed).
+# The trajectory generator follows /clock in lockstep and the two origins in realtime. The
+# launcher derives the plant's wait_for_* counts and its readiness waits from this.
+SUBSCRIBED_BY = {JOINT_STATES: (('controller', ''), ('recorder', '')),
+                 REFERENCE: (('controller', ''), ('recorder', '')),
+                 COMMANDS: (('plant_simulator', ''), ('recorder', '')),
+                 PLANT_STATUS: (('controller', ''), ('trajectory_generator', 'realtime'),
+                                ('recorder', '')),
+                 CONTROLLER_STATUS: (('trajectory_generator', 'realtime'), ('recorder', '')),
+                 TELEMETRY: (('recorder', ''),), DISTURBANCE: (('recorder', ''),),
+                 TRACKING: (('recorder', ''),), MARKERS: (('recorder', ''),),
+                 ROBOT_DESCRIPTION: (('recorder', ''),),
+                 RECORDER_STATUS: (('plant_simulator', 'recorded lockstep'),),
+                 CLOCK: (('trajectory_generator', 'lockstep'),)}
+
+
+def subscribers(topic: str, nodes: Sequence[str], mode: str) -> tuple[str, ...]:
+    """Those of nodes that subscribe a topic in a run of this mode (SUBSCRIBED_BY)."""
+    def applies(when: str) -> bool:
+        if when == 'recorded lockstep':
+            return mode == 'lockstep' and 'recorder' in nodes
+        return when in ('', mode)
+    return tuple(node for node, when in SUBSCRIBED_BY.get(topic, ())
+                 if node in nodes and applies(when))
+
+
+def publishers(topics: Sequence[str], nodes: Sequence[str]) -> int:
+    """
+    Count the topics among these that the nodes publish (PUBLISHED_BY): a recorder's matches.
+
+    The controller's markers and tracking count: they exist while its display_rate > 0.
+    """
+    return sum(PUBLISHED_BY.get(topic) in nodes for topic in topics)
+
 
 # Published reliable and transient local (the last message kept for late joiners, like a latched
 # ROS 1 topic); subscribers that need the last one subscribe so too.

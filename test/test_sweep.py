@@ -30,6 +30,7 @@ from debc_ros.core.batch import COEFFICIENTS, METRIC_NAMES
 from debc_ros.core.disturbance import disturbance_case, ScaledDisturbance
 from debc_ros.core.model import ArmParameters
 from debc_ros.core.simulator import simulate
+from debc_ros.nodes import launcher
 import pandas as pd
 import pytest
 
@@ -137,20 +138,17 @@ def test_one_worker_and_a_hand_started_cluster_give_identical_rows(two_workers, 
     dask = shutil.which('dask', path=str(Path(sys.executable).parent)) or shutil.which('dask')
     assert dask, 'the dask command (from the distributed package) is not installed'
     scheduler_file = tmp_path / 'scheduler.json'
-    logs = [open(tmp_path / name, 'w') for name in ('scheduler.log', 'worker.log')]
-    procs = [subprocess.Popen([dask, 'scheduler', '--host', '127.0.0.1', '--port', '0',
+    procs = [launcher.Process([dask, 'scheduler', '--host', '127.0.0.1', '--port', '0',
                                '--no-dashboard', '--scheduler-file', str(scheduler_file)],
-                              stdout=logs[0], stderr=subprocess.STDOUT, env=_env(),
-                              start_new_session=True)]
+                              tmp_path / 'scheduler.log', env=_env(), stop_timeout=20.0)]
     try:
         deadline = time.monotonic() + 60
         while not scheduler_file.exists() and time.monotonic() < deadline:
             time.sleep(0.1)
         address = json.loads(scheduler_file.read_text())['address']
-        procs.append(subprocess.Popen([dask, 'worker', address, '--nworkers', '2',
+        procs.append(launcher.Process([dask, 'worker', address, '--nworkers', '2',
                                        '--nthreads', '1', '--no-dashboard'],
-                                      stdout=logs[1], stderr=subprocess.STDOUT, env=_env(),
-                                      start_new_session=True))
+                                      tmp_path / 'worker.log', env=_env(), stop_timeout=20.0))
         from distributed import Client
         with Client(address, timeout=30) as client:
             client.wait_for_workers(2, timeout=60)
@@ -159,15 +157,7 @@ def test_one_worker_and_a_hand_started_cluster_give_identical_rows(two_workers, 
         assert result.timing['workers'] == 2
     finally:
         for p in reversed(procs):
-            os.killpg(p.pid, signal.SIGTERM)
-        for p in procs:
-            try:
-                p.wait(20)
-            except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
-                p.wait()
-        for log in logs:
-            log.close()
+            p.stop(signal.SIGTERM)
     summary = json.loads((tmp_path / 'ext' / 'summary.json').read_text())
     assert summary['engine'] == address
     pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / 'ext' / 'results.parquet'),
@@ -181,22 +171,17 @@ def test_sigint_keeps_the_finished_part_marked_partial(tmp_path):
     out = tmp_path / 'out'
     # As from a terminal: a suite started in the background of a shell inherits SIGINT ignored,
     # and Python then leaves it ignored.
-    proc = subprocess.Popen([sys.executable, '-m', 'debc_ros.apps.sweep', str(spec), '--output',
-                             str(out), '--workers', '2'], stderr=subprocess.PIPE, text=True,
-                            env=_env(), cwd=ROOT,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    try:
-        for line in proc.stderr:  # not a terminal: one progress line per tenth
-            match = re.search(r'\] (\d+)/12000 runs', line)
-            if match and int(match.group(1)) > 0:
-                break
-        proc.send_signal(signal.SIGINT)
-        rest = proc.stderr.read()
-        code = proc.wait(60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+    proc = launcher.Process([sys.executable, '-m', 'debc_ros.apps.sweep', str(spec), '--output',
+                             str(out), '--workers', '2'], tmp_path / 'sweep.log', env=_env(),
+                            cwd=ROOT, default_sigint=True, stop_timeout=60.0)
+    with proc:
+        deadline = time.monotonic() + 120
+        # Not a terminal: one progress line per tenth.
+        while not re.search(r'\] [1-9]\d*/12000 runs', proc.log_text()):
+            assert proc.alive() and time.monotonic() < deadline, proc.log_text()[-3000:]
+            time.sleep(0.05)
+        code = proc.stop(signal.SIGINT)
+        rest = proc.log_text()
     assert code == 130, rest
     assert 'Traceback' not in rest and 'marked partial' in rest
     summary = json.loads((out / 'summary.json').read_text())

@@ -35,10 +35,7 @@ import argparse
 from dataclasses import dataclass
 import datetime
 import math
-import os
 from pathlib import Path
-import signal
-import subprocess
 import sys
 import time
 from typing import Sequence
@@ -54,6 +51,7 @@ from debc_ros.core.metrics import reacquisition_time
 from debc_ros.core.model import DEFAULT_EFFORT_LIMITS, PlantLimits, UNLIMITED
 from debc_ros.core.saturation import has_anti_windup, settled_from, time_at_limit
 from debc_ros.core.simulator import simulate
+from debc_ros.nodes.launcher import Launch, LaunchError, Node, STARTUP_TIMEOUT
 
 __all__ = ['ExperimentError', 'Saturation', 'main', 'run_case', 'run_compare',
            'run_saturation']
@@ -62,74 +60,19 @@ COMPARE_ORDER = tuple(REGISTRY)
 # Preset sets the comparison runs after the default one, for every law that has them.
 COMPARE_PRESETS = ('fair',)
 STOPPED, FINISHED = contract.PlantState.STOPPED, contract.PlantState.FINISHED
-# The publishers the recorder must have matched before the plant may start: every recorded topic
-# that the trajectory generator or the controller publishes.
-EARLY_PUBLISHERS = sum(contract.PUBLISHED_BY[topic] in ('trajectory_generator', 'controller')
-                       for topic in contract.RUN_TOPICS)
-STARTUP_TIMEOUT = 30.0   # s of wall clock for discovery and start-up
 # Tracking counts as re-acquired after an outage once |e| stays within this (rad, m) for 0.5 s:
 # ten times debc's steady RMS error (docs/reproduction.md), well above realtime jitter.
 REACQUIRED_BOUND = (0.03, 0.04)
-STOP_TIMEOUT = 10.0      # s of wall clock a node gets to exit after SIGINT
 RECORDER_CATCH_UP = 120.0  # s of wall clock the recorder may take to write what it was sent
 DEFAULT_SATURATION = '{:g}:{:g}'.format(*DEFAULT_EFFORT_LIMITS)
 
 
-class ExperimentError(RuntimeError):
-    """A run could not be carried out; the message names the node and its log."""
-
-
-@dataclass
-class NodeProcess:
-    """A node started as its own process group, with its output in a log file."""
-
-    name: str
-    popen: subprocess.Popen
-    log: Path
-
-    def alive(self) -> bool:
-        return self.popen.poll() is None
-
-    def log_text(self) -> str:
-        try:
-            return self.log.read_text(errors='replace')
-        except OSError:
-            return ''
-
-    def stop(self, timeout: float = STOP_TIMEOUT) -> int:
-        """SIGINT the group, then SIGKILL if it does not exit in time; return the exit code."""
-        if self.alive():
-            try:
-                os.killpg(self.popen.pid, signal.SIGINT)
-            except ProcessLookupError:
-                pass
-            try:
-                self.popen.wait(timeout)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.popen.pid, signal.SIGKILL)
-                self.popen.wait()
-        return self.popen.returncode
-
-
-def _start(name: str, module: str, args: Sequence[str], params: dict, log_dir: Path,
-           env: dict | None = None, log_name: str = '') -> NodeProcess:
-    argv = [sys.executable, '-m', module, *args, '--ros-args']
-    for key, value in params.items():
-        if isinstance(value, bool):
-            value = 'true' if value else 'false'
-        elif isinstance(value, (list, tuple)):
-            value = '[' + ', '.join(repr(float(v)) for v in value) + ']'
-        argv += ['-p', f'{key}:={value}']
-    log = log_dir / f'{log_name or name}.log'
-    handle = open(log, 'w')
-    popen = subprocess.Popen(argv, stdout=handle, stderr=subprocess.STDOUT,
-                             stdin=subprocess.DEVNULL, start_new_session=True, env=env)
-    handle.close()
-    return NodeProcess(name, popen, log)
+# A run could not be carried out; the message names the node and its log.
+ExperimentError = LaunchError
 
 
 class Monitor:
-    """An rclpy node in this process: plant state stamps, plant status, graph counts."""
+    """An rclpy node in this process: plant state stamps, plant and recorder status."""
 
     def __init__(self) -> None:
         import rclpy
@@ -158,7 +101,6 @@ class Monitor:
         self.node.create_subscription(Float64MultiArray, contract.PLANT_STATUS,
                                       self._on_status, 10)
         self.recorded = -1
-        self.recorder_matched = 0
         self._parameters = None
         self._parameters_answered = False
         self.recorded_changed = time.monotonic()
@@ -195,7 +137,6 @@ class Monitor:
     def _on_recorder(self, msg) -> None:
         values = self._values(msg)
         if 'received' in values:
-            self.recorder_matched = int(values.get('matched', 0))
             # The plant's status keeps coming at its own rate: idle means no new run data.
             value = int(values['received'] - values.get(contract.PLANT_STATUS, 0))
             if value != self.recorded:
@@ -208,7 +149,6 @@ class Monitor:
         self.latest_stamp, self.plant_state = -1.0, None
         self.origin = float('nan')
         self.recorded, self.recorded_changed = -1, time.monotonic()
-        self.recorder_matched = 0
         self._parameters_answered = False
 
     def spin(self, seconds: float) -> None:
@@ -218,19 +158,6 @@ class Monitor:
             if remaining <= 0:
                 return
             self.executor.spin_once(timeout_sec=min(remaining, 0.05))
-
-    def wait_for(self, condition, timeout: float, what: str, procs: list[NodeProcess]) -> None:
-        deadline = time.monotonic() + timeout
-        while not condition():
-            for p in procs:
-                if not p.alive():
-                    msg = (f'{p.name} exited with status {p.popen.returncode} while waiting '
-                           f'for {what}; see {p.log}')
-                    raise ExperimentError(msg)
-            if time.monotonic() > deadline:
-                msg = f'timed out after {timeout:g} s waiting for {what}'
-                raise ExperimentError(msg)
-            self.spin(0.05)
 
     def controller_parameters(self, timeout: float = 10.0):
         """
@@ -292,6 +219,157 @@ def _offline(controller: str, case: str, duration: float, rate: float, mode: str
     return (result.metrics.as_dict() if result.metrics is not None else None), ''
 
 
+@dataclass(frozen=True)
+class _Parameters:
+    """A run's own plant and controller parameters, after its preset and saturation."""
+
+    plant: dict
+    controller: dict
+    paper_model: bool
+
+
+def _parameters(controller: str, plant_params: dict | None, controller_params: dict | None,
+                paper_model: bool, saturation: Saturation | None,
+                preset: str | None) -> _Parameters:
+    controller_params = dict(controller_params or {})
+    plant_params = dict(plant_params or {})
+    if preset is not None:
+        controller_params[f'{controller}.preset'] = preset
+    if saturation is not None:
+        paper_model = False
+        plant_params.update(saturation.plant_params())
+        controller_params.update(saturation.controller_params(controller))
+    return _Parameters(plant_params, controller_params, paper_model)
+
+
+def _floats(params: dict) -> dict:
+    """Give lists as double arrays, as every list parameter of the arm and the laws is."""
+    return {k: [float(v) for v in value] if isinstance(value, (list, tuple)) else value
+            for k, value in params.items()}
+
+
+def _nodes(controller: str, case: str, bag: Path, mode: str, duration: float, rate: float,
+           own: _Parameters, recorder_params: dict | None) -> list[Node]:
+    """
+    Give the four nodes of a run; the launcher adds mode and readiness (launcher.Launch).
+
+    The plant is the clock: it never runs on simulated time itself. In lockstep it stops one
+    step after the duration (the last state's input is the next state's effort) and reports
+    finished once the recorder has acknowledged every state.
+    """
+    lockstep = mode == 'lockstep'
+    plant = {'rate': rate, 'case': case, **(contract.PAPER_PLANT if own.paper_model else {}),
+             **own.plant}
+    if lockstep:
+        plant['end_time'] = duration + 1.0 / rate
+    law = {'rate': rate, 'controller_type': controller,
+           **(contract.PAPER_CONTROLLER if own.paper_model else {}), **own.controller}
+    return [Node('recorder', {'use_sim_time': lockstep, **(recorder_params or {})},
+                 ('-o', str(bag), *(('--clock',) if lockstep else ()))),
+            Node('trajectory_generator', {'rate': rate}),
+            Node('controller', _floats(law)),
+            Node('plant_simulator', _floats(plant))]
+
+
+def _offline_for(controller: str, case: str, duration: float, rate: float, mode: str,
+                 own: _Parameters, switches, outage, saturation: Saturation | None,
+                 preset: str | None) -> tuple[dict | None, str]:
+    """Repeat the run offline when it is the default arm's: (metrics, note), else (None, '')."""
+    ours = {f'{controller}.preset'} if preset is not None else set()
+    if saturation is not None and not (switches or outage):
+        return _offline(controller, case, duration, rate, mode, saturation.gains(controller),
+                        saturation.limits, preset)
+    if own.plant or set(own.controller) - ours or switches or outage or not own.paper_model:
+        return None, ''
+    return _offline(controller, case, duration, rate, mode, preset=preset)
+
+
+@dataclass
+class _Course:
+    """What happened while a run ran: a note, the outage's instants, its wall time (s)."""
+
+    note: str = ''
+    killed_at: float | None = None
+    restarted_at: float | None = None
+    wall: float = 0.0
+
+
+def _drive(launch: Launch, monitor: Monitor, progress: Progress, label: str, lockstep: bool,
+           duration: float, switches: Sequence[tuple[float, str]],
+           outage: tuple[float, float] | None, restart: Node) -> _Course:
+    """Follow the running loop to its end: progress, the law switches and the outage."""
+    course = _Course()
+    started = time.monotonic()
+    pending = sorted(switches)
+    limit = STARTUP_TIMEOUT + (duration * 5.0 if lockstep else duration * 2.0)
+    while monitor.plant_state != FINISHED and (lockstep or monitor.plant_time < duration):
+        monitor.spin(0.1)
+        if monitor.plant_state == STOPPED:
+            course.note = 'the plant stopped on a model fault (see plant_simulator.log)'
+            break
+        launch.check()
+        if time.monotonic() - started > limit:
+            msg = f'{label}: no progress past t = {monitor.plant_time:.3f} s in {limit:g} s'
+            raise ExperimentError(msg)
+        t = monitor.plant_time
+        if t >= 0:
+            progress.run(label, t, duration, time.monotonic() - started)
+        if outage and course.killed_at is None and t >= outage[0]:
+            launch.kill('controller')
+            course.killed_at = t
+            progress.line(f'{label}: controller killed at t = {t:.3f} s')
+        if outage and course.killed_at is not None and course.restarted_at is None and \
+                t >= outage[1]:
+            launch.add(restart)
+            course.restarted_at = t
+            progress.line(f'{label}: controller restarted at t = {t:.3f} s')
+        while pending and monitor.plant_time >= pending[0][0]:
+            at, name = pending.pop(0)
+            if not monitor.set_controller_parameter('controller_type', name):
+                msg = f'the controller refused controller_type {name} at t = {at:g} s'
+                raise ExperimentError(msg)
+            progress.line(f'{label}: switched to {name} at t = {monitor.plant_time:.3f} s')
+    course.wall = time.monotonic() - started
+    return course
+
+
+def _analysis(bag: Path, out_dir: Path, case: str, duration: float, course: _Course,
+              saturation: Saturation | None, outage: tuple[float, float] | None) -> dict:
+    """Analyse the run's bag: metrics, figures, segments, scenario figures, traces, note."""
+    note, scenario, traces = course.note, {}, None
+    try:
+        # The report shows the arm moving in the disturbed case, the paper's figures' case.
+        # Every sample is kept only for what needs them: the outage's re-acquisition and the
+        # saturation figures; otherwise the analysis streams in bounded memory.
+        result = analyze(bag, out_dir / 'analysis', end=duration,
+                         animation=case == 'disturbed',
+                         samples=saturation is not None or bool(outage))
+        metrics, figures, segments = result.metrics, list(result.figures), result.segments
+        traces = result.display.traces()
+        if saturation is not None and len(result.t) > 1:
+            scenario = saturation.figures(result.t, result.q - result.q_d, result.u)
+        if outage and course.restarted_at is not None:
+            resumed = _resumed(bag, course.restarted_at)
+            back = None if resumed is None else reacquisition_time(
+                result.t, result.q, result.q_d, resumed, REACQUIRED_BOUND)
+            outage_note = (f'outage: controller killed at t = {course.killed_at:.3f} s, braked, '
+                           f'restarted at t = {course.restarted_at:.3f} s, '
+                           + ('no command since' if resumed is None else
+                              f'commanding again at t = {resumed:.3f} s (discovery), tracking '
+                              + (f're-acquired at t = {back:.3f} s, {back - resumed:.2f} s '
+                                 'later' if back is not None else 'not re-acquired')))
+            note = (note + '; ' if note else '') + outage_note
+        if not result.closed:
+            note = (note + '; ' if note else '') + 'the bag was not closed'
+    except BagError as error:
+        metrics, figures, segments = None, [], []
+        note = (note + '; ' if note else '') + f'analysis failed: {error}'
+    if note.startswith('the plant stopped'):
+        metrics = None
+    return {'metrics': metrics, 'figures': figures, 'segments': segments, 'note': note,
+            'scenario': scenario, 'traces': traces}
+
+
 def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progress: Progress,
              mode: str = 'lockstep', duration: float = 10.0, rate: float = 1000.0,
              label: str = '', plant_params: dict | None = None,
@@ -322,161 +400,47 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
     out_dir.mkdir(parents=True, exist_ok=True)
     bag = out_dir / 'bag'
     lockstep = mode == 'lockstep'
-    common = {'mode': mode}
     label = label or f'{controller}/{case} ({mode})'
-    if preset is not None:
-        controller_params = {**(controller_params or {}), f'{controller}.preset': preset}
-    if saturation is not None:
-        paper_model = False
-        plant_params = {**(plant_params or {}), **saturation.plant_params()}
-        controller_params = {**(controller_params or {}),
-                             **saturation.controller_params(controller)}
+    own = _parameters(controller, plant_params, controller_params, paper_model, saturation,
+                      preset)
+    nodes = _nodes(controller, case, bag, mode, duration, rate, own, recorder_params)
     # Messages of a previous run may still be queued: take them before counting this run's.
     monitor.spin(0.5)
     monitor.reset()
-    procs: list[NodeProcess] = []
-    note = ''
     wall0 = time.monotonic()
+    # Recorder first, then generator and controller, the plant last, once all that follow
+    # its state and status (this monitor too) listen: launcher.Launch.
+    launch = Launch(monitor, out_dir, mode)
     try:
-        recorder_args = ['-o', str(bag), '--wait-for', str(EARLY_PUBLISHERS)]
-        if lockstep:
-            recorder_args.append('--clock')
-        recorder = _start('recorder', 'debc_ros.nodes.recorder', recorder_args,
-                          {'use_sim_time': lockstep, **(recorder_params or {})}, out_dir)
-        procs.append(recorder)
-        monitor.wait_for(lambda: monitor.node.count_subscribers(contract.JOINT_STATES) >= 2,
-                         STARTUP_TIMEOUT, 'the recorder to subscribe', procs)
-        procs.append(_start('trajectory_generator', 'debc_ros.nodes.trajectory_generator', [],
-                            {**common, 'rate': rate}, out_dir))
-        controller_node = {**common, 'rate': rate, 'controller_type': controller,
-                           **(contract.PAPER_CONTROLLER if paper_model else {}),
-                           **(controller_params or {})}
-        procs.append(_start('controller', 'debc_ros.nodes.controller', [], controller_node,
-                            out_dir))
-        monitor.wait_for(lambda: monitor.recorder_matched >= EARLY_PUBLISHERS,
-                         STARTUP_TIMEOUT, 'the recorder to match the controller', procs)
-        if switches:
-            monitor.controller_parameters(STARTUP_TIMEOUT)   # ready before the first switch
-        # Recorder, controller and this monitor: the plant starts once all three listen.
-        # The plant is the clock: it never runs on simulated time itself. In lockstep it stops
-        # one step after the duration (the last state's input is the next state's effort) and
-        # reports finished once the recorder has acknowledged every state; a generous command
-        # timeout keeps a loaded machine from tripping the watchdog, which would break
-        # determinism.
-        plant = {'mode': mode, 'rate': rate, 'case': case, 'wait_for_subscribers': 3,
-                 **(contract.PAPER_PLANT if paper_model else {}), **(plant_params or {})}
-        if lockstep:
-            plant.update(contract.lockstep_plant_settings(recorded=True),
-                         end_time=duration + 1.0 / rate)
-        else:
-            # Generator, controller, recorder and this monitor follow the plant's status; the
-            # first two take plant time from its origin, so all must hear the start.
-            plant['wait_for_status_subscribers'] = 4
-        procs.append(_start('plant_simulator', 'debc_ros.nodes.plant_simulator', [],
-                            plant, out_dir))
-        started = time.monotonic()
-        pending = sorted(switches)
-        killed_at = restarted_at = None
-        limit = STARTUP_TIMEOUT + (duration * 5.0 if lockstep else duration * 2.0)
-        while monitor.plant_state != FINISHED and (lockstep or monitor.plant_time < duration):
-            monitor.spin(0.1)
-            if monitor.plant_state == STOPPED:
-                note = 'the plant stopped on a model fault (see plant_simulator.log)'
-                break
-            for p in procs:
-                if not p.alive():
-                    msg = f'{p.name} exited with status {p.popen.returncode}; see {p.log}'
-                    raise ExperimentError(msg)
-            if time.monotonic() - started > limit:
-                msg = f'{label}: no progress past t = {monitor.plant_time:.3f} s in {limit:g} s'
-                raise ExperimentError(msg)
-            if monitor.plant_time >= 0:
-                progress.run(label, monitor.plant_time, duration, time.monotonic() - started)
-            if outage and killed_at is None and monitor.plant_time >= outage[0]:
-                ctl = next(p for p in procs if p.name == 'controller')
-                os.killpg(ctl.popen.pid, signal.SIGKILL)
-                ctl.popen.wait()
-                procs.remove(ctl)
-                killed_at = monitor.plant_time
-                progress.line(f'{label}: controller killed at t = {killed_at:.3f} s')
-            if outage and killed_at is not None and restarted_at is None and \
-                    monitor.plant_time >= outage[1]:
-                procs.append(_start('controller', 'debc_ros.nodes.controller', [],
-                                    controller_node, out_dir, log_name='controller_restarted'))
-                restarted_at = monitor.plant_time
-                progress.line(f'{label}: controller restarted at t = {restarted_at:.3f} s')
-            while pending and monitor.plant_time >= pending[0][0]:
-                at, name = pending.pop(0)
-                if not monitor.set_controller_parameter('controller_type', name):
-                    msg = f'the controller refused controller_type {name} at t = {at:g} s'
-                    raise ExperimentError(msg)
-                progress.line(f'{label}: switched to {name} at t = {monitor.plant_time:.3f} s')
-        wall = time.monotonic() - started
+        ready = [(lambda: monitor.controller_parameters(STARTUP_TIMEOUT),
+                  'the controller parameter services')] if switches else []
+        launch.start(nodes, ready)
+        course = _drive(launch, monitor, progress, label, lockstep, duration, switches, outage,
+                        Node('controller', nodes[2].params, log_name='controller_restarted'))
         if not lockstep:
             # The generator follows the wall clock and would publish for ever: with the plant
             # it stops, so that the recorder can fall idle. Its last rows, up to lookahead
             # past the last state, went out well before.
-            for name in ('plant_simulator', 'trajectory_generator'):
-                next(p for p in procs if p.name == name).stop()
+            launch.stop(['plant_simulator', 'trajectory_generator'])
         # Publishers must stay up until the recorder has taken everything they sent.
-        monitor.wait_for(lambda: monitor.recorder_idle(1.0), RECORDER_CATCH_UP,
-                         'the recorder to catch up', [recorder])
+        launch.wait_for(lambda: monitor.recorder_idle(1.0), RECORDER_CATCH_UP,
+                        'the recorder to catch up', [launch['recorder']])
     finally:
-        for p in reversed(procs):
-            if p.name != 'recorder':
-                p.stop()
-        for p in procs:
-            if p.name == 'recorder':
-                p.stop()
-    scenario: dict = {}
-    traces = None
-    try:
-        # The report shows the arm moving in the disturbed case, the paper's figures' case.
-        # Every sample is kept only for what needs them: the outage's re-acquisition and the
-        # saturation figures; otherwise the analysis streams in bounded memory.
-        result = analyze(bag, out_dir / 'analysis', end=duration,
-                         animation=case == 'disturbed',
-                         samples=saturation is not None or bool(outage))
-        metrics, figures, segments = result.metrics, list(result.figures), result.segments
-        traces = result.display.traces()
-        if saturation is not None and len(result.t) > 1:
-            scenario = saturation.figures(result.t, result.q - result.q_d, result.u)
-        if outage and restarted_at is not None:
-            resumed = _resumed(bag, restarted_at)
-            back = None if resumed is None else reacquisition_time(
-                result.t, result.q, result.q_d, resumed, REACQUIRED_BOUND)
-            outage_note = (f'outage: controller killed at t = {killed_at:.3f} s, braked, '
-                           f'restarted at t = {restarted_at:.3f} s, '
-                           + ('no command since' if resumed is None else
-                              f'commanding again at t = {resumed:.3f} s (discovery), tracking '
-                              + (f're-acquired at t = {back:.3f} s, {back - resumed:.2f} s '
-                                 'later' if back is not None else 'not re-acquired')))
-            note = (note + '; ' if note else '') + outage_note
-        if not result.closed:
-            note = (note + '; ' if note else '') + 'the bag was not closed'
-    except BagError as error:
-        metrics, figures, segments = None, [], []
-        note = (note + '; ' if note else '') + f'analysis failed: {error}'
-    if note.startswith('the plant stopped'):
-        metrics = None
+        launch.stop()
+    found = _analysis(bag, out_dir, case, duration, course, saturation, outage)
+    wall = course.wall
     progress.line(f'{label}: done in {time.monotonic() - wall0:.1f} s'
                   + (f' ({monitor.plant_time / wall:.2f}x real time)'
                      if wall > 0 and monitor.plant_time > 0 else '')
-                  + (f' - {note}' if note else ''))
-    own = {f'{controller}.preset'} if preset is not None else set()
-    if saturation is not None and not (switches or outage):
-        offline, offline_note = _offline(controller, case, duration, rate, mode,
-                                         saturation.gains(controller), saturation.limits, preset)
-    elif plant_params or set(controller_params or {}) - own or switches or outage or \
-            not paper_model:
-        offline, offline_note = None, ''
-    else:
-        offline, offline_note = _offline(controller, case, duration, rate, mode, preset=preset)
-    return RunSummary(controller, case, bag, metrics, figures, offline=offline, note=note,
+                  + (f' - {found["note"]}' if found['note'] else ''))
+    offline, offline_note = _offline_for(controller, case, duration, rate, mode, own, switches,
+                                         outage, saturation, preset)
+    return RunSummary(controller, case, bag, found['metrics'], found['figures'],
+                      offline=offline, note=found['note'],
                       settings={'mode': mode, 'duration': duration, 'rate': rate},
-                      segments=segments, offline_note=offline_note,
+                      segments=found['segments'], offline_note=offline_note,
                       variant=saturation.variant(controller) if saturation else '',
-                      preset=preset or '', scenario=scenario, traces=traces)
+                      preset=preset or '', scenario=found['scenario'], traces=found['traces'])
 
 
 def run_compare(root: Path, mode: str = 'lockstep', duration: float = 10.0,

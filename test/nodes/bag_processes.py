@@ -17,13 +17,13 @@
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
-import signal
 import subprocess
 import sys
 import time
 from typing import Callable
+
+from debc_ros.nodes import launcher
 
 ROOT = Path(__file__).resolve().parents[2]
 FEED = Path(__file__).with_name('run_feed.py')
@@ -32,46 +32,29 @@ FEED = Path(__file__).with_name('run_feed.py')
 _LIVE: list[Process] = []
 
 
-class Process:
-    """A node in its own session, so that a signal reaches it as it would from a terminal."""
+class Process(launcher.Process):
+    """A node in its own session (launcher.Process), so a signal reaches it as from a terminal."""
 
     def __init__(self, args: list[str], log: Path) -> None:
-        self.log = log
-        self._handle = log.open('w')
-        self.proc = subprocess.Popen([sys.executable, *args], cwd=ROOT, stdout=self._handle,
-                                     stderr=subprocess.STDOUT, start_new_session=True)
+        super().__init__([sys.executable, *args], log, cwd=ROOT, stop_timeout=30.0)
         _LIVE.append(self)
 
-    def send(self, number: int) -> None:
-        os.killpg(self.proc.pid, number)
-
-    def wait(self, timeout: float = 30.0) -> int:
+    def wait(self, timeout: float | None = 30.0) -> int:
+        """Wait for the exit; on a timeout kill the group and raise TimeoutError."""
         try:
-            return self.proc.wait(timeout=timeout)
-        finally:
-            if self.proc.poll() is None:
-                self.send(signal.SIGKILL)
-                self.proc.wait()
-            self._handle.close()
-
-    def stop(self, number: int = signal.SIGINT, timeout: float = 30.0) -> int:
-        if self.proc.poll() is None:
-            self.send(number)
-        return self.wait(timeout)
+            return super().wait(timeout)
+        except TimeoutError:
+            self.kill()
+            raise
 
     def output(self) -> str:
-        if not self._handle.closed:
-            self._handle.flush()
-        return self.log.read_text()
+        return self.log_text()
 
 
 def reap() -> None:
     """Kill what a failed test left running, so no stale node joins the next test's graph."""
     while _LIVE:
-        process = _LIVE.pop()
-        if process.proc.poll() is None:
-            process.send(signal.SIGKILL)
-        process.wait(10)
+        _LIVE.pop().kill()
 
 
 def recorder(output: Path, *args: str) -> Process:

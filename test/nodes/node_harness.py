@@ -34,6 +34,7 @@ import time
 from typing import Any, Callable
 
 from debc_ros import contract
+from debc_ros.nodes import launcher
 import pytest
 import rclpy
 from rclpy.context import Context
@@ -63,15 +64,6 @@ def wait_until(predicate: Callable[[], Any], timeout: float, what: str,
         time.sleep(poll)
 
 
-def ros_value(value: Any) -> str:
-    """Render a Python value for ``-p name:=value``."""
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, (list, tuple)):
-        return '[' + ', '.join(ros_value(v) for v in value) + ']'
-    return str(value)
-
-
 def _cpu_list(text: str) -> list[int]:
     """Expand a kernel CPU list such as '0-2,5'."""
     cpus = []
@@ -87,50 +79,30 @@ def ros_tool(*args: str) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=60.0, cwd=ROOT)
 
 
-class NodeProcess:
-    """One node executable in its own process group, with its output in a log file."""
+class NodeProcess(launcher.Process):
+    """A node process of a test (launcher.Process): a failed exit fails the test."""
 
     def __init__(self, module: str, params: dict[str, Any], log_dir: Path,
                  args: tuple[str, ...] = (), ros_args: tuple[str, ...] = (),
                  env_changes: dict[str, str | None] | None = None) -> None:
         self.module = module
-        self.log_path = log_dir / f'{module}-{time.monotonic_ns()}.log'
-        command = [sys.executable, '-m', f'debc_ros.nodes.{module}', *args, '--ros-args',
-                   '--log-level', 'info', *ros_args]
-        for name, value in params.items():
-            command += ['-p', f'{name}:={ros_value(value)}']
-        env = dict(os.environ)
-        env['PYTHONPATH'] = os.pathsep.join(filter(None, [str(ROOT), env.get('PYTHONPATH')]))
-        env['PYTHONUNBUFFERED'] = '1'
-        for name, value in (env_changes or {}).items():
-            if value is None:
-                env.pop(name, None)
-            else:
-                env[name] = value
-        self._log = open(self.log_path, 'w')
-        self.started = time.time()
-        self.popen = subprocess.Popen(command, cwd=ROOT, env=env, stdout=self._log,
-                                      stderr=subprocess.STDOUT, start_new_session=True)
+        command = launcher.node_command(module, params, args=args,
+                                        ros_args=('--log-level', 'info', *ros_args))
+        env = {'PYTHONPATH': os.pathsep.join(filter(None, [str(ROOT),
+                                                           os.environ.get('PYTHONPATH')])),
+               'PYTHONUNBUFFERED': '1', **(env_changes or {})}
+        super().__init__(command, log_dir / f'{module}-{time.monotonic_ns()}.log', name=module,
+                         env=env, cwd=ROOT, stop_timeout=EXIT_TIMEOUT)
 
-    def send(self, signum: int) -> None:
-        if self.popen.poll() is None:
-            os.killpg(self.popen.pid, signum)
-
-    def wait(self, timeout: float = EXIT_TIMEOUT) -> int:
+    def wait(self, timeout: float | None = EXIT_TIMEOUT) -> int:
         try:
-            return self.popen.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            self.send(signal.SIGKILL)
-            self.popen.wait()
+            return super().wait(timeout)
+        except TimeoutError:
+            self.kill()
             pytest.fail(f'{self.module} did not exit within {timeout:g} s; log:\n{self.log()}')
 
-    def stop(self, signum: int = signal.SIGINT) -> int:
-        self.send(signum)
-        return self.wait()
-
     def log(self) -> str:
-        self._log.flush()
-        return self.log_path.read_text(errors='replace')
+        return self.log_text()
 
     def logged_at(self, text: str) -> list[float]:
         """Give the times (s since the epoch, the node's clock) of its log lines holding text."""
@@ -140,7 +112,7 @@ class NodeProcess:
     def thread_cpus(self) -> set[frozenset[int]]:
         """Give the CPU sets the threads of the process may run on, from /proc (as taskset)."""
         found = set()
-        for task in Path(f'/proc/{self.popen.pid}/task').iterdir():
+        for task in Path(f'/proc/{self.pid}/task').iterdir():
             for line in (task / 'status').read_text().splitlines():
                 if line.startswith('Cpus_allowed_list:'):
                     found.add(frozenset(_cpu_list(line.split(':', 1)[1].strip())))
@@ -149,17 +121,14 @@ class NodeProcess:
     def fastdds_shm_segments(self) -> list[str]:
         """Give the Fast DDS shared-memory segments (/dev/shm/fastrtps_*) the process maps."""
         found = set()
-        for line in Path(f'/proc/{self.popen.pid}/maps').read_text().splitlines():
+        for line in Path(f'/proc/{self.pid}/maps').read_text().splitlines():
             path = line.split()[-1]
             if path.startswith('/dev/shm/fastrtps_'):
                 found.add(path)
         return sorted(found)
 
     def close(self) -> None:
-        if self.popen.poll() is None:
-            self.send(signal.SIGKILL)
-            self.popen.wait()
-        self._log.close()
+        self.kill()
 
 
 @pytest.fixture
@@ -181,7 +150,7 @@ def nodes(tmp_path):
     yield start
     for process in started:
         process.close()
-        print(f'----- {process.module} log -----\n{process.log_path.read_text()}')
+        print(f'----- {process.module} log -----\n{process.log_text()}')
 
 
 class Topic:
@@ -255,6 +224,10 @@ class Probe:
         wait_until(lambda: self.node.count_subscribers(topic) >= count, timeout,
                    f'{count} subscriber(s) of {topic}')
 
+    def spin(self, seconds: float) -> None:
+        """Let the probe's own thread spin for a while (launcher.Launch waits so)."""
+        time.sleep(seconds)
+
     def wait_future(self, future: Future, timeout: float, what: str) -> Any:
         wait_until(future.done, timeout, what)
         return future.result()
@@ -292,11 +265,11 @@ class LockstepRun:
     """
     Plant, generator and controller in lockstep, observed by the probe from x_0 on.
 
-    The plant re-sends x_0 until the first command, and the generator starts last, once the
-    probe's subscriptions matched the controller's publishers, so the probe sees every state and
-    every command (the graph alone shows a publisher before DDS has matched it). Discovery of a
-    new participant takes up to about 3 s with Fast DDS here, so the plant and the controller
-    start together.
+    Started by launcher.Launch in the order that loses nothing: generator and controller, and
+    once the probe's subscriptions matched the controller's publishers (the graph alone shows a
+    publisher before DDS has matched it), the plant, which publishes x_0 only when the
+    controller, the probe and whatever else the probe's graph shows (another probe, a recorder
+    of the test) subscribe to its states, so the probe sees every state and every command.
     """
 
     def __init__(self, nodes, probe, controller_type: str, case: str = 'disturbed',
@@ -311,31 +284,35 @@ class LockstepRun:
         def topic(name: str) -> str:
             return contract.in_namespace(name, namespace)
 
-        ros_args = ('-r', f'__ns:=/{namespace.strip("/")}') if namespace else ()
         self.states = probe.subscribe(topic(contract.JOINT_STATES), JointState)
         self.commands = probe.subscribe(topic(contract.COMMANDS), Float64MultiArray)
         self.telemetry = probe.subscribe(topic(contract.TELEMETRY), Float64MultiArray)
         self.status = probe.subscribe(topic(contract.PLANT_STATUS), Float64MultiArray)
-        # A generous watchdog: on a loaded machine a late command must not count as a dead
-        # controller, or the run would stop being deterministic.
         # The paper's model unless told otherwise: simulate's default.
         plant = {**contract.PAPER_PLANT, **(plant_params or {})}
-        self.plant = nodes('plant_simulator', case=case, rate=RATE, ros_args=ros_args,
-                           **contract.lockstep_plant_settings(), **plant)
         paper = contract.PAPER_CONTROLLER if plant == contract.PAPER_PLANT else {}
-        self.controller = nodes('controller', mode='lockstep', rate=RATE, ros_args=ros_args,
-                                controller_type=controller_type,
-                                **{**paper, **controller_params})
+        sinks = (self.commands, self.telemetry, *matched)  # matched before t = 0
+        self.launch = launcher.Launch(
+            probe, mode='lockstep', namespace=namespace,
+            start=lambda node, ns: nodes(node.module, *node.args,
+                                         ros_args=launcher.namespace_args(ns), **node.params),
+            count_graph=True)
+        # A generous watchdog (lockstep_plant_settings, from the launch): on a loaded machine a
+        # late command must not count as a dead controller, or the run would stop being
+        # deterministic.
+        self.launch.start(
+            [launcher.Node('trajectory_generator', {'rate': RATE}),
+             launcher.Node('controller', {'rate': RATE, 'controller_type': controller_type,
+                                          **paper, **controller_params}),
+             launcher.Node('plant_simulator', {'case': case, 'rate': RATE, **plant})],
+            ready=[(lambda: all(sink.matched >= 1 for sink in sinks),
+                    "the probe's subscriptions matched to the controller")])
+        self.phases.append(('controller matched, plant started', time.monotonic()))
+        self.generator, self.controller, self.plant = (
+            self.launch[name] for name in ('trajectory_generator', 'controller',
+                                           'plant_simulator'))
         wait_until(lambda: len(self.states) > 0, DISCOVERY_TIMEOUT, 'x_0 from the plant')
         self.phases.append(('x_0 received', time.monotonic()))
-        probe.wait_matched(self.commands)
-        probe.wait_matched(self.telemetry)
-        for sink in matched:    # more of the probe's subscriptions, matched before t = 0
-            probe.wait_matched(sink)
-        probe.wait_for_subscriber(topic(contract.REFERENCE))
-        self.phases.append(('controller matched', time.monotonic()))
-        self.generator = nodes('trajectory_generator', mode='lockstep', rate=RATE,
-                               ros_args=ros_args)
         self.processes = (self.controller, self.generator, self.plant)
 
     def stopped(self) -> bool:

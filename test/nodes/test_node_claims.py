@@ -117,12 +117,13 @@ def strictest_wakeup_latency() -> int | None:
         return None
 
 
-def test_cpu_wakeup_latency_holds_the_request_while_the_node_runs(nodes):
+def test_cpu_wakeup_latency_holds_the_request_while_the_node_runs(nodes, probe):
     """Read from outside: the kernel's strictest request, before, during and after the run."""
     before = strictest_wakeup_latency()
+    status = probe.subscribe(contract.PLANT_STATUS, Float64MultiArray)
     plant = nodes('plant_simulator', cpu_wakeup_latency=7)
-    wait_until(lambda: 'cpu_wakeup_latency' in plant.log() or 'wakes within' in plant.log(),
-               harness.DISCOVERY_TIMEOUT, 'the plant to apply cpu_wakeup_latency')
+    # The request is made (and said) before the node spins, so before its first status.
+    wait_until(lambda: len(status) > 0, harness.DISCOVERY_TIMEOUT, "the plant's status")
     if before is None:
         # Not root: the node says so and runs at the kernel's choice.
         assert 'cpu_wakeup_latency 7 not applied (PermissionError' in plant.log()
@@ -135,7 +136,16 @@ def test_cpu_wakeup_latency_holds_the_request_while_the_node_runs(nodes):
 
 def test_the_controller_never_publishes_a_non_finite_command(nodes, probe):
     """A finite but absurd state (1e308 rad/s) makes the law overflow: nothing is published."""
+    from diagnostic_msgs.msg import DiagnosticArray
     commands = probe.subscribe(contract.COMMANDS, Float64MultiArray)
+    diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
+
+    def nonfinite() -> int:
+        """The controller's count of non-finite inputs, from its newest /diagnostics."""
+        counts = [int(v.value) for msg in diagnostics.messages() for s in msg.status
+                  for v in s.values if v.key == 'nonfinite']
+        return counts[-1] if counts else 0
+
     # computed torque keeps no state, so the next sane state gets a sane command again.
     controller = nodes('controller', controller_type='computed_torque')
     states = probe.publisher(contract.JOINT_STATES, JointState)
@@ -153,9 +163,10 @@ def test_the_controller_never_publishes_a_non_finite_command(nodes, probe):
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp + k * 1_000_000,
                                                                 1_000_000_000)
         states.publish(msg)
-        wait_until(lambda: 'non-finite' in controller.log() or len(commands) > k - (k > 1),
-                   10.0, f'the controller to handle state {k}')
+        wait_until(lambda: nonfinite() > 0 or len(commands) > k - (k > 1), 10.0,
+                   f'the controller to handle state {k}')
     wait_until(lambda: len(commands) >= 2, 10.0, 'the command for the last state')
     values = [tuple(m.data) for m in commands.messages()]
     assert len(values) == 2 and all(math.isfinite(v) for u in values for v in u)
+    assert nonfinite() == 1
     assert 'returned a non-finite input' in controller.log()

@@ -23,10 +23,8 @@ offline simulator's with one sample of delay does.
 """
 
 import json
-import os
 from pathlib import Path
 import signal
-import subprocess
 import sys
 
 from debc_ros import contract
@@ -34,6 +32,7 @@ from debc_ros.bag.analyze import analyze
 from debc_ros.bag.reader import read_run
 from debc_ros.contract import ORIGIN_SOURCES
 from debc_ros.core.simulator import simulate
+from debc_ros.nodes import launcher
 import node_harness as harness
 import numpy as np
 import pytest
@@ -51,25 +50,23 @@ WITHIN = 2.0
 
 @pytest.fixture
 def robot(tmp_path):
-    started = []
+    started: list[launcher.Process] = []
 
-    def start(*args: str) -> subprocess.Popen:
-        log = open(tmp_path / f'robot-{len(started)}.log', 'w')
-        env = dict(os.environ, PYTHONPATH=str(harness.ROOT), PYTHONUNBUFFERED='1')
-        env.pop('FASTRTPS_DEFAULT_PROFILES_FILE', None)   # a user's robot: Fast DDS defaults
-        popen = subprocess.Popen([sys.executable, str(ROBOT), *args], cwd=harness.ROOT,
-                                 env=env, stdout=subprocess.PIPE, stderr=log, text=True,
-                                 start_new_session=True)
-        started.append((popen, log))
-        return popen
+    def start(*args: str) -> launcher.Process:
+        # A user's robot: Fast DDS defaults.
+        env = {'PYTHONPATH': str(harness.ROOT), 'PYTHONUNBUFFERED': '1',
+               'FASTRTPS_DEFAULT_PROFILES_FILE': None}
+        process = launcher.Process([sys.executable, str(ROBOT), *args],
+                                   tmp_path / f'robot-{len(started)}.log', name='robot',
+                                   env=env, cwd=harness.ROOT,
+                                   stop_timeout=harness.EXIT_TIMEOUT)
+        started.append(process)
+        return process
 
     yield start
-    for popen, log in started:
-        if popen.poll() is None:
-            os.killpg(popen.pid, signal.SIGKILL)
-            popen.wait()
-        log.close()
-        print(f'----- stand-in robot log -----\n{Path(log.name).read_text()}')
+    for process in started:
+        process.kill()
+        print(f'----- stand-in robot log -----\n{process.log_text()}')
 
 
 @pytest.mark.parametrize('rate,jitter', [(1000.0, 200.0), (500.0, 250.0)])
@@ -87,9 +84,11 @@ def test_a_robot_without_the_plant_is_driven_and_tracks(nodes, probe, robot, tmp
     generator = nodes('trajectory_generator', rate=rate)
     harness.wait_until(lambda: len(commands) >= COMMANDED * rate, harness.RUN_TIMEOUT,
                        f'{COMMANDED * rate:.0f} commands', poll=0.05)
-    os.killpg(standin.pid, signal.SIGINT)
-    out, _ = standin.communicate(timeout=harness.EXIT_TIMEOUT)
-    report = json.loads(out.strip().splitlines()[-1])
+    standin.stop(signal.SIGINT)
+    assert not standin.forced, 'the stand-in robot did not exit on SIGINT'
+    # Its one line on stdout, among its log lines on stderr.
+    report = json.loads(next(line for line in reversed(standin.log_text().splitlines())
+                             if line.startswith('{')))
     for process in (generator, controller, recorder):
         assert process.stop() == 0, f'{process.module} exit status'
 

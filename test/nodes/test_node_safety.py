@@ -26,6 +26,7 @@ import signal
 import sys
 import time
 
+from debc_ros.nodes import launcher
 from debc_ros.nodes.conversions import stamped_from_msg
 from debc_ros.nodes.plant_simulator import SAFE_INPUT
 import node_harness as harness
@@ -140,18 +141,17 @@ def test_every_node_exits_cleanly_on_signal_while_running(nodes, probe, mode, si
 
 
 def test_help_prints_parameters_and_exits_0(tmp_path):
-    import subprocess
     expected = {'plant_simulator': ['command_timeout', 'arm.mass', 'disturbance.phi.amplitudes',
                                     'u = [0, 0] A'],
                 'trajectory_generator': ['phi.amplitude', 'ell.offset', 'lookahead'],
                 'controller': ['controller_type', 'debc.gamma', 'smc.lambda1', 'adaptive.k1',
                                'computed_torque.k4', 'debc.preset']}
-    runs = {module: subprocess.Popen([sys.executable, '-m', f'debc_ros.nodes.{module}', flag],
-                                     cwd=harness.ROOT, stdout=subprocess.PIPE, text=True)
+    runs = {module: launcher.Process([sys.executable, '-m', f'debc_ros.nodes.{module}', flag],
+                                     tmp_path / f'{module}-help.log', cwd=harness.ROOT)
             for module, flag in zip(expected, ('--help', '-h', '--help'))}
     for module, run in runs.items():
-        out, _ = run.communicate(timeout=60)
-        assert run.returncode == 0
+        assert run.wait(60) == 0
+        out = run.log_text()
         assert out.startswith(f'usage: {module}')
         for word in expected[module]:
             assert word in out, f'{module} --help lacks {word}'

@@ -22,7 +22,6 @@ runtime parameters are set the way ``ros2 param set`` sets them, from a process 
 (tools/ros_tool.py), and must act on the next timeout.
 """
 
-import os
 import signal
 import time
 
@@ -66,10 +65,10 @@ def test_a_stopped_plant_brakes_from_the_period_its_command_aged(nodes, probe):
     plant, controller, status = start_loop(nodes, probe, command_timeout=COMMAND_TIMEOUT)
     trips_before = status_of(status)['watchdog_trips']
     first = len(states)
-    os.killpg(plant.popen.pid, signal.SIGSTOP)
+    plant.send(signal.SIGSTOP)
     stopped = time.monotonic()
     time.sleep(0.3)   # the stall itself
-    os.killpg(plant.popen.pid, signal.SIGCONT)
+    plant.send(signal.SIGCONT)
     stalled = time.monotonic() - stopped
     wait_until(lambda: status_of(status).get('watchdog_trips', 0) > trips_before
                and status_of(status).get('state') == harness.RUNNING, 30.0,

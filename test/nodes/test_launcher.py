@@ -215,7 +215,7 @@ def test_a_launched_run_subscribes_what_the_contract_says(nodes, probe, tmp_path
                                        _counts(probe, launch).values()),
                            harness.DISCOVERY_TIMEOUT, 'the contract counts')
     finally:
-        print(mode, {t: c for t, c in _counts(probe, launch).items()})
+        print(mode, _counts(probe, launch))
     counts = _counts(probe, launch)
     # Spot checks that the contract is not empty where it matters.
     assert counts[contract.JOINT_STATES][1] == 3            # controller, recorder, probe

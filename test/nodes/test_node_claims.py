@@ -141,7 +141,7 @@ def test_the_controller_never_publishes_a_non_finite_command(nodes, probe):
     diagnostics = probe.subscribe('/diagnostics', DiagnosticArray)
 
     def nonfinite() -> int:
-        """The controller's count of non-finite inputs, from its newest /diagnostics."""
+        """Give the controller's count of non-finite inputs, from its newest /diagnostics."""
         counts = [int(v.value) for msg in diagnostics.messages() for s in msg.status
                   for v in s.values if v.key == 'nonfinite']
         return counts[-1] if counts else 0

@@ -28,29 +28,17 @@ import argparse
 import json
 import os
 from pathlib import Path
-import subprocess
 import sys
 import tempfile
-import time
 
 from bench_nodes import ROOT
 from common import claim_domain, peak_rss_run
 
 
-def measured(command: list[str]) -> dict:
-    """Run a command to its end; its exit status, wall time and output."""
-    started = time.monotonic()
-    child = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    out, err = child.communicate()
-    seconds = time.monotonic() - started
-    return {'exit': child.returncode, 'seconds': round(seconds, 2),
-            'out': out.decode().strip().splitlines()[-6:], 'err': err.decode()[-400:]}
-
-
 def record(directory: Path, duration: float, max_bag_size: int) -> Path:
-    run = measured([sys.executable, '-m', 'debc_ros.apps.experiment', '--controller', 'debc',
-                    '--case', 'disturbed', '--duration', f'{duration:g}', '--output',
-                    str(directory), '--max-bag-size', str(max_bag_size)])
+    run = peak_rss_run([sys.executable, '-m', 'debc_ros.apps.experiment', '--controller',
+                        'debc', '--case', 'disturbed', '--duration', f'{duration:g}',
+                        '--output', str(directory), '--max-bag-size', str(max_bag_size)], ROOT)
     if run['exit'] != 0:
         raise RuntimeError(f'experiment failed: {run["err"]}')
     return next(directory.glob('*/debc_disturbed/bag'))

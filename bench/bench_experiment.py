@@ -27,12 +27,12 @@ import argparse
 import json
 import os
 from pathlib import Path
-import subprocess
 import sys
 import tempfile
 import time
 
 from common import claim_domain, cpu_seconds, steal_seconds
+from debc_ros.nodes.launcher import Process
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -62,10 +62,9 @@ def one_run(directory: Path, duration: float, controller: str) -> dict:
     command = [sys.executable, '-m', 'debc_ros.apps.experiment', '--realtime', '--duration',
                str(duration), '--controller', controller, '--output', str(out)]
     steal0 = steal_seconds()
-    with open(directory / 'experiment.log', 'w') as log:
-        experiment = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=log)
+    experiment = Process(command, directory / 'experiment.log', cwd=ROOT)
     first = last = None
-    while experiment.poll() is None:
+    while experiment.alive():
         try:
             alive = plant_pid(experiment.pid) is not None
             sample = (time.monotonic(), cpu_seconds(experiment.pid))

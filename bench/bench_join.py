@@ -36,13 +36,13 @@ import argparse
 import json
 import os
 from pathlib import Path
-import subprocess
 import sys
 import tempfile
 import time
 
-from bench_nodes import Process, ROOT
+from bench_nodes import node, ROOT
 from common import claim_domain, cpu_seconds, steal_seconds
+from debc_ros.nodes.launcher import Process
 
 ROS_TOOL = str(ROOT / 'tools' / 'ros_tool.py')
 JOINERS = {
@@ -165,7 +165,7 @@ class Observer:
         self.context.try_shutdown()
 
 
-def joins(kind: str, count: int, env: dict):
+def joins(kind: str, count: int, env: dict, log_dir: Path):
     """Run count joiners of kind one after another, spinning the observer meanwhile."""
     def during(observer: Observer) -> dict:
         failures = []
@@ -175,14 +175,14 @@ def joins(kind: str, count: int, env: dict):
             else:
                 command = [sys.executable, ROS_TOOL,
                            *(a.format(law=('smc', 'debc')[i % 2]) for a in JOINERS[kind])]
-            process = subprocess.Popen(command, env=env, stdout=subprocess.PIPE,
-                                       stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+            # env is the whole environment: what it lacks is unset.
+            changes = {**dict.fromkeys(os.environ), **env}
+            process = Process(command, log_dir / f'{kind}-{i}.log', env=changes, cwd=ROOT)
             deadline = time.monotonic() + 30.0
-            while process.poll() is None and time.monotonic() < deadline:
+            while process.alive() and time.monotonic() < deadline:
                 observer.spin(0.05)
-            if process.poll() is None:
-                process.kill()
-            out = process.communicate()[0].strip().splitlines()
+            process.kill()
+            out = process.log_text().strip().splitlines()
             killed = kind == 'subscriber_killed' and process.returncode == -9
             if process.returncode != 0 and not killed:
                 failures.append(f'{process.returncode}: {out[-1] if out else ""}')
@@ -210,7 +210,7 @@ def one_loop(directory: Path, localhost: bool, transport: str, count: int, kinds
     os.environ.update(nodes_env)
     try:
         bag = directory / f'bag-{"localhost" if localhost else "default"}-{transport}'
-        nodes = {m: Process.node(m, directory, args=('-o', str(bag)) if m == 'recorder' else ())
+        nodes = {m: node(m, directory, args=('-o', str(bag)) if m == 'recorder' else ())
                  for m in NODES}
     finally:
         os.environ.clear()
@@ -222,14 +222,15 @@ def one_loop(directory: Path, localhost: bool, transport: str, count: int, kinds
             if time.monotonic() > deadline:
                 return {'error': 'the loop did not run within 60 s'}
             observer.spin(0.1)
-        cpu_before = {m: cpu_seconds(p.popen.pid) for m, p in nodes.items()}
+        cpu_before = {m: cpu_seconds(p.pid) for m, p in nodes.items()}
         started = time.monotonic()
         baseline = observer.window(lambda obs: obs.spin(baseline_s))
         elapsed = time.monotonic() - started
-        cpu = {m: round((cpu_seconds(p.popen.pid) - cpu_before[m]) / elapsed, 3)
+        cpu = {m: round((cpu_seconds(p.pid) - cpu_before[m]) / elapsed, 3)
                for m, p in nodes.items()}
         cpu['total'] = round(sum(cpu.values()), 3)
-        joined = {kind: observer.window(joins(kind, count, tools_env)) for kind in kinds}
+        joined = {kind: observer.window(joins(kind, count, tools_env, directory))
+                  for kind in kinds}
     finally:
         codes = {m: p.stop() for m, p in nodes.items()}
         observer.close()

@@ -47,15 +47,15 @@ import json
 import os
 from pathlib import Path
 import shutil
-import subprocess
 import sys
 import sysconfig
 import tempfile
 import threading
 import time
 
-from bench_nodes import Process
+from bench_nodes import command
 from common import claim_domain, cpu_seconds, steal_seconds
+from debc_ros.nodes.launcher import Process
 import numpy as np
 
 EXECUTABLES = ('plant_simulator', 'trajectory_generator', 'controller', 'recorder')
@@ -176,8 +176,7 @@ def tracking(bag: Path) -> dict:
 
 
 def one_run(directory: Path, scripts: Path, args: argparse.Namespace) -> dict:
-    watcher_env = dict(os.environ)
-    watcher_env.pop('FASTRTPS_DEFAULT_PROFILES_FILE', None)
+    watcher_env = {'FASTRTPS_DEFAULT_PROFILES_FILE': None}
     if args.watcher_profile:
         from debc_ros.nodes.runtime import FASTDDS_PROFILE
         watcher_env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(FASTDDS_PROFILE)
@@ -190,31 +189,32 @@ def one_run(directory: Path, scripts: Path, args: argparse.Namespace) -> dict:
             own.append('--ros-args')
         own += ['-p', value]
     # The executables themselves, run by the interpreter of their shebang.
-    nodes = {name: Process([str(scripts / name), *arguments.get(name, [])],
+    nodes = {name: command([str(scripts / name), *arguments.get(name, [])],
                            directory / f'{name}.log')
              for name in EXECUTABLES}
     # The watcher joins the running loop after --watcher-delay s (a ROS tool started mid-run).
     time.sleep(args.watcher_delay)
-    watcher = subprocess.Popen([sys.executable, '-c', WATCHER,
-                                str(args.settle - args.watcher_delay + args.window + 2.0)],
-                               env=watcher_env, stdout=subprocess.PIPE, text=True,
-                               start_new_session=True)
+    watcher = Process([sys.executable, '-c', WATCHER,
+                       str(args.settle - args.watcher_delay + args.window + 2.0)],
+                      directory / 'watcher.log', env=watcher_env)
     sampler = StealSampler()
     sampler.start()
     try:
         time.sleep(args.settle - args.watcher_delay)
-        before = {name: cpu_seconds(p.popen.pid) for name, p in nodes.items()}
+        before = {name: cpu_seconds(p.pid) for name, p in nodes.items()}
         start = time.monotonic()
         time.sleep(args.window)
         elapsed = time.monotonic() - start
-        cpu = {name: round((cpu_seconds(p.popen.pid) - before[name]) / elapsed, 3)
+        cpu = {name: round((cpu_seconds(p.pid) - before[name]) / elapsed, 3)
                for name, p in nodes.items()}
         cpu['total'] = round(sum(cpu.values()), 3)
         time.sleep(1.0)
     finally:
         codes = {name: p.stop() for name, p in nodes.items()}
         sampler.stop()
-        outside = watcher.communicate(timeout=60)[0].strip()
+        watcher.wait(60)
+        # Its count on stdout, the last line of its log.
+        outside = (watcher.log_text().strip().splitlines() or [''])[-1]
     result = {'cpu_cores': cpu, 'exit_codes': codes,
               'watcher_states': int(outside) if outside.isdigit() else None}
     from debc_ros.bag import read_run

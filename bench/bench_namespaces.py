@@ -30,15 +30,15 @@ import argparse
 import json
 import os
 from pathlib import Path
-import subprocess
 import sys
 import sysconfig
 import tempfile
 import time
 
 from bench_live import counters, EXECUTABLES
-from bench_nodes import Process
+from bench_nodes import command
 from common import claim_domain, cpu_seconds
+from debc_ros.nodes.launcher import Process
 
 WATCHER = """
 import json, sys, time, rclpy
@@ -71,7 +71,7 @@ def loop_of(namespace: str, law: str, scripts: Path, directory: Path) -> dict[st
     for name in EXECUTABLES:
         own = ['-o', str(directory / f'bag{namespace.replace("/", "_")}')] \
             if name == 'recorder' else []
-        processes[name] = Process([str(scripts / name), *own, *ros, *extra.get(name, [])],
+        processes[name] = command([str(scripts / name), *own, *ros, *extra.get(name, [])],
                                   directory / f'{name}{namespace.replace("/", "_")}.log')
     return processes
 
@@ -89,18 +89,19 @@ def tracking(bag: Path, law: str) -> dict:
 def one_setup(loops: dict[str, str], scripts: Path, directory: Path,
               args: argparse.Namespace) -> dict:
     started = {ns: loop_of(ns, law, scripts, directory) for ns, law in loops.items()}
-    watcher = subprocess.Popen([sys.executable, '-c', WATCHER, str(args.settle),
-                                str(args.settle + args.window)], stdout=subprocess.PIPE,
-                               text=True, start_new_session=True)
+    watcher = Process([sys.executable, '-c', WATCHER, str(args.settle),
+                       str(args.settle + args.window)], directory / 'watcher.log')
     every = [p for loop in started.values() for p in loop.values()]
     try:
         time.sleep(args.settle)
-        before = [cpu_seconds(p.popen.pid) for p in every]
+        before = [cpu_seconds(p.pid) for p in every]
         start = time.monotonic()
         time.sleep(args.window)
         elapsed = time.monotonic() - start
-        cpu = sum(cpu_seconds(p.popen.pid) - b for p, b in zip(every, before)) / elapsed
-        outside = json.loads(watcher.communicate(timeout=60)[0])
+        cpu = sum(cpu_seconds(p.pid) - b for p, b in zip(every, before)) / elapsed
+        watcher.wait(60)
+        outside = json.loads(next(line for line in reversed(watcher.log_text().splitlines())
+                                  if line.startswith('{')))
     finally:
         codes = {f'{ns}/{name}': p.stop() for ns, loop in started.items()
                  for name, p in loop.items()}

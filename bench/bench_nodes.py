@@ -45,6 +45,7 @@ import tempfile
 import time
 
 from common import claim_domain, cpu_seconds
+from debc_ros.nodes.launcher import Process
 
 ROOT = Path(__file__).resolve().parents[1]
 RATE = 1000.0
@@ -59,35 +60,27 @@ def percentile(values, q: float) -> float:
     return ordered[index]
 
 
-class Process:
-    """A child in its own session, output to a log file."""
+# What every process of the benchmarks gets in its environment.
+ENV = {'PYTHONPATH': str(ROOT), 'PYTHONUNBUFFERED': '1'}
 
-    def __init__(self, args: list[str], log: Path) -> None:
-        self.log = log
-        self._handle = log.open('w')
-        env = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED='1')
-        self.popen = subprocess.Popen([sys.executable, *args], cwd=ROOT, env=env,
-                                      stdout=self._handle, stderr=subprocess.STDOUT,
-                                      start_new_session=True)
 
-    @classmethod
-    def node(cls, module: str, log_dir: Path, *params: str, args=()) -> 'Process':
-        ros = []
-        for p in params:
-            ros += ['-p', p]
-        return cls(['-m', f'debc_ros.nodes.{module}', *args, '--ros-args', '--log-level',
-                    'warn', *ros], log_dir / f'{module}.log')
+def python(args: list[str], log: Path) -> Process:
+    """Start ``python ARGS`` in its own session (launcher.Process), output to a log file."""
+    return Process([sys.executable, *args], log, env=ENV, cwd=ROOT, stop_timeout=20.0)
 
-    def stop(self, signum: int = signal.SIGINT, timeout: float = 20.0) -> int:
-        if self.popen.poll() is None:
-            os.killpg(self.popen.pid, signum)
-        try:
-            return self.popen.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            os.killpg(self.popen.pid, signal.SIGKILL)
-            return self.popen.wait()
-        finally:
-            self._handle.close()
+
+def command(argv: list[str], log: Path) -> Process:
+    """Start an executable (a console script) as python() does."""
+    return Process(argv, log, env=ENV, cwd=ROOT, stop_timeout=20.0)
+
+
+def node(module: str, log_dir: Path, *params: str, args=()) -> Process:
+    """Start a node with ``-p`` items NAME:=VALUE, logging at warn, log ``<module>.log``."""
+    ros = []
+    for p in params:
+        ros += ['-p', p]
+    return python(['-m', f'debc_ros.nodes.{module}', *args, '--ros-args', '--log-level',
+                   'warn', *ros], log_dir / f'{module}.log')
 
 
 # Ping-pong: this file run with --role ping or --role pong.
@@ -158,8 +151,8 @@ def ping_pong(role: str, executor_name: str, count: int, deadline: float,
 
 def run_ping_pong(executor: str, log_dir: Path, pinned: bool, count: int = 10000) -> float:
     pin = ['--pinned'] if pinned else []
-    pong = Process([__file__, '--role', 'pong', '--executor', executor, *pin],
-                   log_dir / f'pong_{executor}.log')
+    pong = python([__file__, '--role', 'pong', '--executor', executor, *pin],
+                  log_dir / f'pong_{executor}.log')
     out = subprocess.run([sys.executable, __file__, '--role', 'ping', '--executor', executor,
                           '--count', str(count), *pin], cwd=ROOT, capture_output=True, text=True,
                          timeout=180, env=dict(os.environ, PYTHONPATH=str(ROOT)))
@@ -223,19 +216,23 @@ class Observer:
 def run_lockstep(observer: Observer, executor: str, log_dir: Path, window: float,
                  with_recorder: bool) -> dict:
     recorder = None
-    from debc_ros.contract import lockstep_plant_settings
-    settings = lockstep_plant_settings(3 if with_recorder else 0, recorded=with_recorder)
+    from debc_ros.contract import JOINT_STATES, lockstep_plant_settings, subscribers
+    started = (*NODES, 'recorder') if with_recorder else NODES
+    # The run's own subscribers of the states (contract) and the observer.
+    listeners = len(subscribers(JOINT_STATES, started, 'lockstep')) + 1
+    settings = lockstep_plant_settings(listeners if with_recorder else 0,
+                                       recorded=with_recorder)
     params = [f'executor:={executor}', *(f'{k}:={v}' for k, v in settings.items())]
     if with_recorder:
-        recorder = Process(['-m', 'debc_ros.nodes.recorder', '-o',
-                            str(log_dir / f'lockstep_{executor}'), '--clock', '--executor',
-                            executor, '--ros-args', '-p', 'use_sim_time:=true'],
-                           log_dir / f'recorder_lockstep_{executor}.log')
-    procs = [Process.node(m, log_dir, *params) for m in NODES]
+        recorder = python(['-m', 'debc_ros.nodes.recorder', '-o',
+                           str(log_dir / f'lockstep_{executor}'), '--clock', '--executor',
+                           executor, '--ros-args', '-p', 'use_sim_time:=true'],
+                          log_dir / f'recorder_lockstep_{executor}.log')
+    procs = [node(m, log_dir, *params) for m in NODES]
     try:
         observer.status.clear()
         observer.spin_until(lambda: observer.running() and observer.steps()[1] > 1000, 60.0,
-                            'the lockstep loop', [p.log for p in procs])
+                            'the lockstep loop', [p.log_path for p in procs])
         observer.status.clear()
         observer.spin_until(lambda: bool(observer.status), 5.0, 'a status of this plant')
         t0, s0 = observer.steps()
@@ -257,27 +254,27 @@ def run_realtime(observer: Observer, executor: str, log_dir: Path, duration: flo
     bag = log_dir / f'realtime_{executor}_{priority}'
     recorder = None
     if with_recorder:
-        recorder = Process(['-m', 'debc_ros.nodes.recorder', '-o', str(bag), '--executor',
-                            executor, '--ros-args',
-                            *(a for item in affinity.get('recorder', []) for a in ('-p', item))],
-                           log_dir / f'recorder_{executor}.log')
-    procs = [Process.node(m, log_dir, f'executor:={executor}', f'realtime_priority:={priority}',
-                          *extra, *affinity.get(m, []))
+        recorder = python(['-m', 'debc_ros.nodes.recorder', '-o', str(bag), '--executor',
+                           executor, '--ros-args',
+                           *(a for item in affinity.get('recorder', []) for a in ('-p', item))],
+                          log_dir / f'recorder_{executor}.log')
+    procs = [node(m, log_dir, f'executor:={executor}', f'realtime_priority:={priority}',
+                  *extra, *affinity.get(m, []))
              for m in NODES]
     cpu = {}
     try:
         observer.status.clear()
         observer.spin_until(lambda: observer.running() and observer.steps()[1] > 2000, 60.0,
-                            'the realtime loop', [p.log for p in procs])
+                            'the realtime loop', [p.log_path for p in procs])
         everyone = procs + ([recorder] if recorder else [])
         observer.status.clear()
         observer.spin_until(lambda: bool(observer.status), 5.0, 'a status of this plant')
         first = observer.status[-1][1]
-        c0 = {p.log.stem: cpu_seconds(p.popen.pid) for p in everyone}
+        c0 = {p.name: cpu_seconds(p.pid) for p in everyone}
         n0, w0 = observer.states, time.monotonic()
         observer.spin_for(duration)
         n1, w1 = observer.states, time.monotonic()
-        cpu = {p.log.stem: round((cpu_seconds(p.popen.pid) - c0[p.log.stem]) / (w1 - w0), 3)
+        cpu = {p.name: round((cpu_seconds(p.pid) - c0[p.name]) / (w1 - w0), 3)
                for p in everyone}
         cpu['total'] = round(sum(cpu.values()), 3)
         status = observer.status[-1][1]

@@ -35,7 +35,7 @@ import signal
 import tempfile
 import time
 
-from bench_nodes import _spin_loop, Process
+from bench_nodes import _spin_loop, node
 from common import claim_domain
 
 BOUND = (0.03, 0.04)
@@ -154,9 +154,9 @@ def main(argv=None) -> int:
     cycles = []
     with tempfile.TemporaryDirectory(prefix='bench_outage_') as tmp:
         log_dir = Path(tmp)
-        plant = Process.node('plant_simulator', log_dir)
-        generator = Process.node('trajectory_generator', log_dir)
-        controller = Process.node('controller', log_dir)
+        plant = node('plant_simulator', log_dir)
+        generator = node('trajectory_generator', log_dir)
+        controller = node('controller', log_dir)
         try:
             if not watcher.spin_until(watcher.tracking, 60.0):
                 raise RuntimeError('the loop never tracked')
@@ -167,7 +167,7 @@ def main(argv=None) -> int:
                 watcher.spin_until(lambda: False, rng.uniform(0.5, 2.0))
                 braked = watcher.status.get('braking') == 1.0
                 restarted = time.monotonic()
-                controller = Process.node('controller', log_dir, args=())
+                controller = node('controller', log_dir, args=())
                 resumed = watcher.spin_until(lambda: watcher.status.get('state') == 1.0, 30.0)
                 t_resume = time.monotonic()
                 tracked = watcher.spin_until(watcher.tracking, 10.0)

@@ -26,7 +26,6 @@ import json
 import os
 from pathlib import Path
 import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -35,42 +34,40 @@ from common import claim_domain, cpu_seconds
 from debc_ros.bag.reader import open_bag
 from debc_ros.bag.synthetic import write_synthetic_run
 from debc_ros.contract import RUN_TOPICS
+from debc_ros.nodes.launcher import Process
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def wait_line(stream, marker: str, timeout: float) -> str:
+def wait_line(process: Process, marker: str, timeout: float) -> str:
+    """Wait until a line of the process's log holds marker; give that line."""
     deadline = time.monotonic() + timeout
-    seen = []
-    for line in stream:
-        if marker in line:
-            return line
-        seen.append(line.strip())
-        if time.monotonic() > deadline:
-            break
-    raise RuntimeError(f'replay never printed {marker!r}: {" | ".join(seen[-3:])}')
+    while True:
+        lines = process.log_text().splitlines()
+        found = next((line for line in lines if marker in line), None)
+        if found is not None:
+            return found
+        if not process.alive() or time.monotonic() > deadline:
+            seen = [line.strip() for line in lines[-3:]]
+            raise RuntimeError(f'replay never printed {marker!r}: {" | ".join(seen)}')
+        time.sleep(0.01)
 
 
 def measure(source: Path, out: Path, executor: str, env: dict) -> dict:
-    log = out.with_suffix('.log').open('w')
-    rec = subprocess.Popen([sys.executable, '-m', 'debc_ros.nodes.recorder', '-o', str(out),
-                            '--executor', executor], cwd=ROOT, env=env, stdout=log,
-                           stderr=subprocess.STDOUT, start_new_session=True)
-    play = subprocess.Popen([sys.executable, '-m', 'debc_ros.nodes.replay', str(source)],
-                            cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True)
+    rec = Process([sys.executable, '-m', 'debc_ros.nodes.recorder', '-o', str(out),
+                   '--executor', executor], out.with_suffix('.log'), cwd=ROOT, env=env,
+                  stop_timeout=60.0)
+    play = Process([sys.executable, '-m', 'debc_ros.nodes.replay', str(source)],
+                   out.with_name(out.name + '.replay.log'), cwd=ROOT, env=env)
     try:
-        wait_line(play.stderr, ']: playing', 60)
+        wait_line(play, ']: playing', 60)
         cpu0, cpu0_play, wall0 = cpu_seconds(rec.pid), cpu_seconds(play.pid), time.monotonic()
-        wait_line(play.stderr, ']: sent ', 600)
+        wait_line(play, ']: sent ', 600)
         cpu1, cpu1_play, wall1 = cpu_seconds(rec.pid), cpu_seconds(play.pid), time.monotonic()
-        play.communicate(timeout=60)
+        play.wait(60)
     finally:
-        if play.poll() is None:
-            os.killpg(play.pid, signal.SIGKILL)
-        os.killpg(rec.pid, signal.SIGINT)
-        rec.wait(timeout=60)
-        log.close()
+        play.kill()
+        rec.stop(signal.SIGINT)
     sent = open_bag(source).message_count
     recorded = open_bag(out).message_count
     wall = wall1 - wall0
@@ -90,8 +87,8 @@ def main() -> None:
     parser.add_argument('--rate', type=float, default=1000.0, help='messages/s per topic')
     options = parser.parse_args()
     domain, lock = claim_domain()
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    env.pop('ROS_LOCALHOST_ONLY', None)
+    env = {'ROS_DOMAIN_ID': str(domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+           'ROS_LOCALHOST_ONLY': None}
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         source = Path(tmp) / 'source'

@@ -40,7 +40,7 @@ import sysconfig
 import tempfile
 import time
 
-from bench_nodes import Process, ROOT
+from bench_nodes import command, ROOT
 from common import claim_domain, cpu_seconds, peak_rss_run
 import numpy as np
 
@@ -131,7 +131,7 @@ def main(argv=None) -> int:
         directory.mkdir(parents=True, exist_ok=True)
         bag = directory / 'bag'
         arguments = {'recorder': ['-o', str(bag), '--max-bag-size', str(args.max_bag_size)]}
-        nodes = {name: Process([str(scripts / name), *arguments.get(name, [])],
+        nodes = {name: command([str(scripts / name), *arguments.get(name, [])],
                                directory / f'{name}.log') for name in EXECUTABLES}
         samples: list[dict] = []
         events: list[dict] = []
@@ -144,8 +144,8 @@ def main(argv=None) -> int:
                 now = time.monotonic() - started
                 if now >= next_sample:
                     samples.append({'time': time.time(),
-                                    'cpu': {n: cpu_seconds(p.popen.pid) for n, p in nodes.items()},
-                                    'rss': {n: rss_mb(p.popen.pid) for n, p in nodes.items()},
+                                    'cpu': {n: cpu_seconds(p.pid) for n, p in nodes.items()},
+                                    'rss': {n: rss_mb(p.pid) for n, p in nodes.items()},
                                     'events': events})
                     events = []
                     next_sample += 60.0
@@ -161,7 +161,7 @@ def main(argv=None) -> int:
                     events.append({**tool(JOINERS[joins % len(JOINERS)]), 'at_s': round(now, 1)})
                     joins += 1
                     next_join += args.join_every
-                dead = [n for n, p in nodes.items() if p.popen.poll() is not None]
+                dead = [n for n, p in nodes.items() if not p.alive()]
                 if dead:
                     raise RuntimeError(f'{", ".join(dead)} exited; see {directory}')
                 time.sleep(0.5)

@@ -17,9 +17,10 @@
 import fcntl
 import os
 from pathlib import Path
-import subprocess
 import tempfile
 import time
+
+from debc_ros.nodes.launcher import Process
 
 TICK = os.sysconf('SC_CLK_TCK')
 
@@ -62,17 +63,15 @@ def peak_rss_run(command: list[str], cwd: Path) -> dict:
     """
     Run a command to its end: exit status, wall time, peak RSS (MB, from wait4) and output.
 
-    Output goes to files while it runs, so a chatty command cannot fill a pipe and stall.
+    The launcher's Process reaps it with wait4 and keeps its output in a file while it runs, so
+    a chatty command cannot fill a pipe and stall. out: its first lines, err: the output's end.
     """
-    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+    with tempfile.TemporaryDirectory() as tmp:
         started = time.monotonic()
-        child = subprocess.Popen(command, cwd=cwd, stdout=out, stderr=err)
-        _, status, usage = os.wait4(child.pid, 0)
+        child = Process(command, Path(tmp) / 'output.log', cwd=cwd)
+        code = child.wait()
         seconds = time.monotonic() - started
-        child.returncode = os.waitstatus_to_exitcode(status)
-        out.seek(0)
-        err.seek(0)
-        return {'exit': child.returncode, 'seconds': round(seconds, 2),
-                'peak_rss_mb': round(usage.ru_maxrss / 1e3, 1),
-                'out': out.read().decode().strip().splitlines()[:6],
-                'err': err.read().decode()[-500:]}
+        text = child.log_text()
+        return {'exit': code, 'seconds': round(seconds, 2),
+                'peak_rss_mb': round(child.peak_rss_mb, 1),
+                'out': text.strip().splitlines()[:6], 'err': text[-500:]}

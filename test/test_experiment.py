@@ -194,3 +194,44 @@ def test_compare_runs_the_fair_presets_beside_the_defaults_with_overlays(tmp_pat
     for stem in ('tracking_error_nominal', 'input_nominal', 'tracking_error_disturbed',
                  'input_disturbed'):
         assert f'![{stem}]({stem}.png)' in text and (report.parent / f'{stem}.png').is_file()
+
+
+def test_a_run_description_reaches_the_nodes_and_equals_its_twin_to_the_last_bit(tmp_path):
+    """A Run of our own (arm, reference, x_0, gains, rate, namespace) through run_case."""
+    import yaml
+
+    from debc_ros.apps.cli import Progress
+    from debc_ros.apps.experiment import Monitor, run_case
+    from debc_ros.bag import read_run
+    from debc_ros.core.disturbance import AxisDisturbance, Disturbance, Sinusoid
+    from debc_ros.core.model import ArmParameters, PlantLimits
+    from debc_ros.core.reference import JointSinusoid, SinusoidReference
+    from debc_ros.core.run import Run
+    from debc_ros.core.simulator import simulate
+    run = Run('adaptive', Disturbance(phi=AxisDisturbance((Sinusoid(15.0, 0.7, 0.2),)),
+                                      ell=AxisDisturbance(constant=3.0)),
+              preset='fair', gains={'observer_gain': 30.0}, rate=500.0, duration=1.0,
+              plant=ArmParameters(alpha_m=0.4, k_s=0.9), x0=(3.0, 0.0, 1.1, 0.0),
+              reference=SinusoidReference(ell=JointSinusoid(0.15, 1.5, 1.05)),
+              limits=PlantLimits((0.6, 1.4), (450.0, 550.0)), mode='lockstep', namespace='arm')
+    monitor = Monitor(run.namespace)
+    try:
+        summary = run_case(run, tmp_path / 'run', monitor, Progress())
+        with pytest.raises(ValueError, match="namespace ''"):
+            run_case(run.replace(namespace=''), tmp_path / 'root', monitor, Progress())
+    finally:
+        monitor.close()
+    # Every setting on disk beside the bag, as the nodes were given them.
+    stored = yaml.safe_load((tmp_path / 'run' / 'parameters.yaml').read_text())
+    for node, values in run.node_parameters().items():
+        assert stored[f'/arm/{node}']['ros__parameters'] == values
+    twin = simulate(run)
+    assert twin.failure is None and twin.settings['delay_steps'] == 0
+    states = read_run(summary.bag).joint_states
+    stamps, first = np.unique(states.stamp, return_index=True)   # each state once, in order
+    n = len(twin.t)
+    np.testing.assert_array_equal(np.round(stamps[:n] * run.rate), np.arange(n))
+    np.testing.assert_array_equal(states.position[first[:n]], twin.x[:, [0, 2]])
+    np.testing.assert_array_equal(states.velocity[first[:n]], twin.x[:, [1, 3]])
+    assert summary.offline == twin.metrics.as_dict()
+    assert summary.preset == 'fair' and summary.settings == run.settings()

@@ -32,6 +32,7 @@ runs every law at stated current limits, with and without its anti-windup, the s
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from dataclasses import dataclass
 import datetime
 import math
@@ -49,6 +50,7 @@ from debc_ros.core.controllers import REGISTRY
 from debc_ros.core.disturbance import CASES
 from debc_ros.core.metrics import reacquisition_time
 from debc_ros.core.model import DEFAULT_EFFORT_LIMITS, PlantLimits, UNLIMITED
+from debc_ros.core.run import Run
 from debc_ros.core.saturation import has_anti_windup, settled_from, time_at_limit
 from debc_ros.core.simulator import simulate
 from debc_ros.nodes.launcher import Launch, LaunchError, Node, STARTUP_TIMEOUT
@@ -74,7 +76,8 @@ ExperimentError = LaunchError
 class Monitor:
     """An rclpy node in this process: plant state stamps, plant and recorder status."""
 
-    def __init__(self) -> None:
+    def __init__(self, namespace: str = '') -> None:
+        """Follow the runs of one namespace ('' the root; every run given it must be there)."""
         import rclpy
         from rclpy.experimental import EventsExecutor
         from sensor_msgs.msg import JointState
@@ -85,6 +88,7 @@ class Monitor:
 
         self._rclpy = rclpy
         self._stamp_ns = header_stamp_ns
+        self.namespace = contract.normalize_namespace(namespace)
         self.context = rclpy.Context()
         default_dds_profile()
         rclpy.init(context=self.context)
@@ -96,16 +100,19 @@ class Monitor:
         self.latest_stamp = -1.0
         self.origin = float('nan')
         self.plant_state = None
-        self.node.create_subscription(JointState, contract.JOINT_STATES, self._on_state, 100,
-                                      raw=True)
-        self.node.create_subscription(Float64MultiArray, contract.PLANT_STATUS,
+        self.node.create_subscription(JointState, self.topic(contract.JOINT_STATES),
+                                      self._on_state, 100, raw=True)
+        self.node.create_subscription(Float64MultiArray, self.topic(contract.PLANT_STATUS),
                                       self._on_status, 10)
         self.recorded = -1
         self._parameters = None
         self._parameters_answered = False
         self.recorded_changed = time.monotonic()
-        self.node.create_subscription(Float64MultiArray, contract.RECORDER_STATUS,
+        self.node.create_subscription(Float64MultiArray, self.topic(contract.RECORDER_STATUS),
                                       self._on_recorder, 10)
+
+    def topic(self, name: str) -> str:
+        return contract.in_namespace(name, self.namespace)
 
     def _on_state(self, data: bytes) -> None:
         try:
@@ -138,7 +145,7 @@ class Monitor:
         values = self._values(msg)
         if 'received' in values:
             # The plant's status keeps coming at its own rate: idle means no new run data.
-            value = int(values['received'] - values.get(contract.PLANT_STATUS, 0))
+            value = int(values['received'] - values.get(self.topic(contract.PLANT_STATUS), 0))
             if value != self.recorded:
                 self.recorded, self.recorded_changed = value, time.monotonic()
 
@@ -168,11 +175,11 @@ class Monitor:
         """
         from rclpy.parameter_client import AsyncParameterClient
         if self._parameters is None:
-            self._parameters = AsyncParameterClient(self.node, 'controller')
+            self._parameters = AsyncParameterClient(self.node, f'{self.namespace}/controller')
         client = self._parameters
         if not self._parameters_answered:   # by this run's controller
             if not client.wait_for_services(timeout_sec=timeout):
-                msg = 'no /controller parameter services'
+                msg = f'no {self.namespace}/controller parameter services'
                 raise ExperimentError(msg)
             self._call(lambda: client.get_parameters(['controller_type']), timeout,
                        'reading controller_type')
@@ -207,81 +214,32 @@ class Monitor:
         self._rclpy.try_shutdown(context=self.context)
 
 
-def _offline(controller: str, case: str, duration: float, rate: float, mode: str,
-             gains: dict | None = None, limits: PlantLimits = UNLIMITED,
-             preset: str | None = None) -> tuple[dict | None, str]:
-    """Repeat the run in the offline simulator: (metrics, '') or (None, its failure)."""
-    result = simulate(controller, case, duration=duration, rate=rate,
-                      delay_steps=0 if mode == 'lockstep' else 1, preset=preset, gains=gains,
-                      limits=limits)
+def _offline(run: Run) -> tuple[dict | None, str]:
+    """Repeat the run as its offline twin: (metrics, '') or (None, its failure)."""
+    result = simulate(run)
     if result.failure is not None:
         return None, result.failure
     return (result.metrics.as_dict() if result.metrics is not None else None), ''
 
 
-@dataclass(frozen=True)
-class _Parameters:
-    """A run's own plant and controller parameters, after its preset and saturation."""
-
-    plant: dict
-    controller: dict
-    paper_model: bool
-
-
-def _parameters(controller: str, plant_params: dict | None, controller_params: dict | None,
-                paper_model: bool, saturation: Saturation | None,
-                preset: str | None) -> _Parameters:
-    controller_params = dict(controller_params or {})
-    plant_params = dict(plant_params or {})
-    if preset is not None:
-        controller_params[f'{controller}.preset'] = preset
-    if saturation is not None:
-        paper_model = False
-        plant_params.update(saturation.plant_params())
-        controller_params.update(saturation.controller_params(controller))
-    return _Parameters(plant_params, controller_params, paper_model)
-
-
-def _floats(params: dict) -> dict:
-    """Give lists as double arrays, as every list parameter of the arm and the laws is."""
-    return {k: [float(v) for v in value] if isinstance(value, (list, tuple)) else value
-            for k, value in params.items()}
-
-
-def _nodes(controller: str, case: str, bag: Path, mode: str, duration: float, rate: float,
-           own: _Parameters, recorder_params: dict | None) -> list[Node]:
+def _nodes(run: Run, out_dir: Path, recorder_params: dict | None) -> list[Node]:
     """
     Give the four nodes of a run; the launcher adds mode and readiness (launcher.Launch).
 
-    The plant is the clock: it never runs on simulated time itself. In lockstep it stops one
-    step after the duration (the last state's input is the next state's effort) and reports
-    finished once the recorder has acknowledged every state.
+    The run's settings go to the nodes in one parameter file kept in the run's folder
+    (parameters.yaml, Run.write_parameters). The plant is the clock: it never runs on simulated
+    time itself. In lockstep it stops one step after the duration (the last state's input is
+    the next state's effort) and reports finished once the recorder has acknowledged every
+    state.
     """
-    lockstep = mode == 'lockstep'
-    plant = {'rate': rate, 'case': case, **(contract.PAPER_PLANT if own.paper_model else {}),
-             **own.plant}
-    if lockstep:
-        plant['end_time'] = duration + 1.0 / rate
-    law = {'rate': rate, 'controller_type': controller,
-           **(contract.PAPER_CONTROLLER if own.paper_model else {}), **own.controller}
+    lockstep = run.mode == 'lockstep'
+    settings = run.write_parameters(out_dir / 'parameters.yaml')
+    plant = {'end_time': run.duration + 1.0 / run.rate} if lockstep else {}
     return [Node('recorder', {'use_sim_time': lockstep, **(recorder_params or {})},
-                 ('-o', str(bag), *(('--clock',) if lockstep else ()))),
-            Node('trajectory_generator', {'rate': rate}),
-            Node('controller', _floats(law)),
-            Node('plant_simulator', _floats(plant))]
-
-
-def _offline_for(controller: str, case: str, duration: float, rate: float, mode: str,
-                 own: _Parameters, switches, outage, saturation: Saturation | None,
-                 preset: str | None) -> tuple[dict | None, str]:
-    """Repeat the run offline when it is the default arm's: (metrics, note), else (None, '')."""
-    ours = {f'{controller}.preset'} if preset is not None else set()
-    if saturation is not None and not (switches or outage):
-        return _offline(controller, case, duration, rate, mode, saturation.gains(controller),
-                        saturation.limits, preset)
-    if own.plant or set(own.controller) - ours or switches or outage or not own.paper_model:
-        return None, ''
-    return _offline(controller, case, duration, rate, mode, preset=preset)
+                 ('-o', str(out_dir / 'bag'), *(('--clock',) if lockstep else ()))),
+            Node('trajectory_generator', params_file=settings),
+            Node('controller', params_file=settings),
+            Node('plant_simulator', plant, params_file=settings)]
 
 
 @dataclass
@@ -370,53 +328,51 @@ def _analysis(bag: Path, out_dir: Path, case: str, duration: float, course: _Cou
             'scenario': scenario, 'traces': traces}
 
 
-def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progress: Progress,
-             mode: str = 'lockstep', duration: float = 10.0, rate: float = 1000.0,
-             label: str = '', plant_params: dict | None = None,
-             controller_params: dict | None = None,
-             switches: Sequence[tuple[float, str]] = (), paper_model: bool = True,
+def run_case(run: Run, out_dir: Path, monitor: Monitor, progress: Progress, label: str = '',
+             switches: Sequence[tuple[float, str]] = (),
              outage: tuple[float, float] | None = None,
-             saturation: Saturation | None = None, preset: str | None = None,
+             saturation: Saturation | None = None,
              recorder_params: dict | None = None) -> RunSummary:
     """
-    Run one controller on one case into ``out_dir`` and analyse its bag.
+    Run one live run (mode lockstep or realtime) into ``out_dir`` and analyse its bag.
 
     switches: (plant time s, controller) pairs: the law is switched through the parameter
     service once the plant has passed that time (lockstep runs faster than real time, so the
-    switch lands a few samples later; the report gives the instant from the bag).
-    paper_model: the plant has no end stops and no current limits, as the paper's model and the
-    offline simulator's default; False keeps the plant's own limits. outage (T1, T2): SIGKILL
-    the controller at plant time T1 and start it again at T2 (realtime); the summary gives the
-    time at which tracking was re-acquired. saturation: the plant's and the law's current
-    limits and the law's anti-windup switch; the default arm's end stops stay, and the offline
-    repetition runs with the same limits. preset: the law's preset (``<law>.preset``) if not
-    its default; the run is marked with it and repeated offline with it. recorder_params add
-    the recorder's (``max_bag_size``, ``max_bag_duration``: a long run in split files).
-
-    plant_params and controller_params add node parameters (``arm.alpha_m``,
-    ``disturbance.phi.amplitudes``, ``debc.preset``, ...); with them the run is not the
-    default arm's, so no offline run is attached (the caller compares with its own).
+    switch lands a few samples later; the report gives the instant from the bag). outage
+    (T1, T2): SIGKILL the controller at plant time T1 and start it again at T2 (realtime); the
+    summary gives the time at which tracking was re-acquired. saturation: the plant's and the
+    law's current limits and the law's anti-windup switch (Saturation.apply); the default
+    arm's end stops stay. recorder_params add the recorder's (``max_bag_size``,
+    ``max_bag_duration``: a long run in split files). The offline twin (Run.twin) is attached
+    unless switches or an outage make the run one the offline simulator does not repeat.
     """
+    if not run.live:
+        msg = f'run_case runs the nodes: give mode lockstep or realtime, got {run.mode!r}'
+        raise ValueError(msg)
+    if contract.normalize_namespace(run.namespace) != monitor.namespace:
+        msg = (f'the run is in namespace {run.namespace!r}, the monitor follows '
+               f'{monitor.namespace!r}: give Monitor(run.namespace)')
+        raise ValueError(msg)
+    if saturation is not None:
+        run = saturation.apply(run)
     out_dir.mkdir(parents=True, exist_ok=True)
     bag = out_dir / 'bag'
-    lockstep = mode == 'lockstep'
-    label = label or f'{controller}/{case} ({mode})'
-    own = _parameters(controller, plant_params, controller_params, paper_model, saturation,
-                      preset)
-    nodes = _nodes(controller, case, bag, mode, duration, rate, own, recorder_params)
+    lockstep = run.mode == 'lockstep'
+    label = label or f'{run.law}/{run.case_name()} ({run.mode})'
+    nodes = _nodes(run, out_dir, recorder_params)
     # Messages of a previous run may still be queued: take them before counting this run's.
     monitor.spin(0.5)
     monitor.reset()
     wall0 = time.monotonic()
     # Recorder first, then generator and controller, the plant last, once all that follow
     # its state and status (this monitor too) listen: launcher.Launch.
-    launch = Launch(monitor, out_dir, mode)
+    launch = Launch(monitor, out_dir, run.mode, run.namespace)
     try:
         ready = [(lambda: monitor.controller_parameters(STARTUP_TIMEOUT),
                   'the controller parameter services')] if switches else []
         launch.start(nodes, ready)
-        course = _drive(launch, monitor, progress, label, lockstep, duration, switches, outage,
-                        Node('controller', nodes[2].params, log_name='controller_restarted'))
+        course = _drive(launch, monitor, progress, label, lockstep, run.duration, switches,
+                        outage, dataclasses.replace(nodes[2], log_name='controller_restarted'))
         if not lockstep:
             # The generator follows the wall clock and would publish for ever: with the plant
             # it stops, so that the recorder can fall idle. Its last rows, up to lookahead
@@ -427,20 +383,19 @@ def run_case(controller: str, case: str, out_dir: Path, monitor: Monitor, progre
                         'the recorder to catch up', [launch['recorder']])
     finally:
         launch.stop()
-    found = _analysis(bag, out_dir, case, duration, course, saturation, outage)
+    found = _analysis(bag, out_dir, run.case_name(), run.duration, course, saturation, outage)
     wall = course.wall
     progress.line(f'{label}: done in {time.monotonic() - wall0:.1f} s'
                   + (f' ({monitor.plant_time / wall:.2f}x real time)'
                      if wall > 0 and monitor.plant_time > 0 else '')
                   + (f' - {found["note"]}' if found['note'] else ''))
-    offline, offline_note = _offline_for(controller, case, duration, rate, mode, own, switches,
-                                         outage, saturation, preset)
-    return RunSummary(controller, case, bag, found['metrics'], found['figures'],
-                      offline=offline, note=found['note'],
-                      settings={'mode': mode, 'duration': duration, 'rate': rate},
+    offline, offline_note = (None, '') if switches or outage else _offline(run)
+    return RunSummary(run.law, run.case_name(), bag, found['metrics'], found['figures'],
+                      offline=offline, note=found['note'], settings=run.settings(),
                       segments=found['segments'], offline_note=offline_note,
-                      variant=saturation.variant(controller) if saturation else '',
-                      preset=preset or '', scenario=found['scenario'], traces=found['traces'])
+                      variant=saturation.variant(run.law) if saturation else '',
+                      preset=run.preset or '', scenario=found['scenario'],
+                      traces=found['traces'])
 
 
 def run_compare(root: Path, mode: str = 'lockstep', duration: float = 10.0,
@@ -466,8 +421,8 @@ def run_compare(root: Path, mode: str = 'lockstep', duration: float = 10.0,
         for i, (name, preset, case) in enumerate(plan, 1):
             tag = f'{name}_{preset}' if preset else name
             label = f'[{i}/{len(plan)}] {tag}/{case} ({mode})'
-            runs.append(run_case(name, case, out / f'{tag}_{case}', monitor, progress, mode,
-                                 duration, rate, label, preset=preset))
+            run = Run(name, case, preset=preset, rate=rate, duration=duration, mode=mode)
+            runs.append(run_case(run, out / f'{tag}_{case}', monitor, progress, label))
     finally:
         monitor.close()
     return write_report(out, runs, 'debc_ros comparison experiment',
@@ -482,7 +437,7 @@ class Saturation:
     The saturation scenario of one run: drives limited to ``effort`` (A, u1 / u2), the law told.
 
     anti_windup: the law's switch (None for a law without one). The arm keeps its default end
-    stops (PlantLimits), so the run is ``simulate(limits=self.limits)`` in both modes.
+    stops (PlantLimits), in the nodes and in the offline twin alike.
     """
 
     effort: tuple[float, float]
@@ -492,15 +447,10 @@ class Saturation:
     def limits(self) -> PlantLimits:
         return PlantLimits(effort=self.effort)
 
-    def plant_params(self) -> dict:
-        return {'ell_limits': list(self.limits.ell), 'effort_limits': list(self.effort)}
-
-    def gains(self, controller: str) -> dict:
-        return {} if self.anti_windup is None else {'anti_windup': self.anti_windup}
-
-    def controller_params(self, controller: str) -> dict:
-        return {'effort_limits': list(self.effort),
-                **{f'{controller}.{k}': v for k, v in self.gains(controller).items()}}
+    def apply(self, run: Run) -> Run:
+        """Give the run at these limits, its law told and its anti-windup switched."""
+        gains = {} if self.anti_windup is None else {'anti_windup': self.anti_windup}
+        return run.replace(limits=self.limits, gains={**run.gains, **gains})
 
     def variant(self, controller: str) -> str:
         limits = f'{self.effort[0]:g} / {self.effort[1]:g} A'
@@ -528,9 +478,10 @@ def run_saturation(root: Path, effort: tuple[float, float], mode: str = 'lockste
     try:
         for i, (name, scenario) in enumerate(plan, 1):
             tag = 'aw_off' if scenario.anti_windup is False else 'aw_on'
-            runs.append(run_case(name, case, out / f'{name}_{tag}', monitor, progress, mode,
-                                 duration, rate, f'[{i}/{len(plan)}] {name} '
-                                 f'({scenario.variant(name)})', saturation=scenario))
+            run = Run(name, case, rate=rate, duration=duration, mode=mode)
+            runs.append(run_case(run, out / f'{name}_{tag}', monitor, progress,
+                                 f'[{i}/{len(plan)}] {name} ({scenario.variant(name)})',
+                                 saturation=scenario))
     finally:
         monitor.close()
     return write_report(out, runs, 'debc_ros saturation scenario',
@@ -607,6 +558,24 @@ def _outage(text: str) -> tuple[float, float] | None:
     return t1, t2
 
 
+def _single(run: Run, root: Path, switches: Sequence[tuple[float, str]],
+            outage: tuple[float, float] | None, recorder_params: dict) -> int:
+    """Run one experiment run with its report; the exit status (1: the run failed)."""
+    stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
+    out = root / stamp / f'{run.law}_{run.case_name()}'
+    monitor = Monitor()
+    try:
+        summary = run_case(run, out, monitor, Progress(), switches=switches, outage=outage,
+                           recorder_params=recorder_params)
+    finally:
+        monitor.close()
+    report = write_report(out.parent, [summary], 'debc_ros experiment',
+                          {'mode': run.mode, 'duration': f'{run.duration:g} s',
+                           'rate': f'{run.rate:g} Hz', 'started': stamp})
+    print(f'report: {report}')
+    return 0 if summary.metrics is not None else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog='experiment',
@@ -669,22 +638,11 @@ def main(argv: list[str] | None = None) -> int:
                                     controllers)
             print(f'report: {report}')
             return 0
-        stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
-        out = args.output / stamp / f'{args.controller}_{args.case}'
-        monitor = Monitor()
-        try:
-            run = run_case(args.controller, args.case, out, monitor, Progress(), mode,
-                           args.duration, args.rate, switches=switches,
-                           paper_model=not args.plant_limits, outage=outage,
-                           recorder_params={'max_bag_size': args.max_bag_size,
-                                            'max_bag_duration': args.max_bag_duration})
-        finally:
-            monitor.close()
-        report = write_report(out.parent, [run], 'debc_ros experiment',
-                              {'mode': mode, 'duration': f'{args.duration:g} s',
-                               'rate': f'{args.rate:g} Hz', 'started': stamp})
-        print(f'report: {report}')
-        return 0 if run.metrics is not None else 1
+        run = Run(args.controller, args.case, rate=args.rate, duration=args.duration, mode=mode,
+                  limits=PlantLimits() if args.plant_limits else UNLIMITED)
+        return _single(run, args.output, switches, outage,
+                       {'max_bag_size': args.max_bag_size,
+                        'max_bag_duration': args.max_bag_duration})
     except (ExperimentError, OSError) as error:
         return fail(error)
     except KeyboardInterrupt:

@@ -246,12 +246,18 @@ def start_node(module: str, params: dict[str, Any] | None, log_dir: Path | str,
 
 @dataclass(frozen=True)
 class Node:
-    """One node of a launch: its module under debc_ros.nodes, parameters, arguments, log."""
+    """
+    One node of a launch: its module under debc_ros.nodes, parameters, arguments, log.
+
+    params_file: a ``ros__parameters`` file (a Run's, core.run.Run.write_parameters); params
+    add to it.
+    """
 
     module: str
     params: dict[str, Any] = field(default_factory=dict)
     args: tuple[str, ...] = ()
     log_name: str | None = None
+    params_file: Path | None = None
 
 
 class Observer(Protocol):
@@ -300,7 +306,8 @@ class Launch:
 
     def _start_node(self, node: Node, namespace: str) -> Process:
         return start_node(node.module, node.params, self._log_dir, namespace, node.args,
-                          env=self._env, log_name=node.log_name, cwd=self._cwd)
+                          env=self._env, log_name=node.log_name, cwd=self._cwd,
+                          params_file=node.params_file)
 
     def topic(self, name: str) -> str:
         return contract.in_namespace(name, self.namespace)
@@ -368,7 +375,7 @@ class Launch:
                          'wait_for_status_subscribers': self.listeners(contract.PLANT_STATUS,
                                                                        planned)}
             params = {**ready, **params}
-        return Node(node.module, params, args, node.log_name)
+        return Node(node.module, params, args, node.log_name, node.params_file)
 
     def listeners(self, topic: str, nodes: Sequence[str]) -> int:
         """Subscriptions of a topic that a plant of these nodes waits for: theirs + observer's."""

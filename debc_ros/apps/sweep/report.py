@@ -18,11 +18,9 @@ from __future__ import annotations
 
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
 
 from debc_ros.apps.cli import Progress
 from debc_ros.core.batch import COEFFICIENTS, simulate_batch
-from debc_ros.core.disturbance import CASES
 from debc_ros.core.markdown import table
 import numpy as np
 
@@ -251,20 +249,14 @@ def verify_ros(spec: SweepSpec, output: Path, points: int, seed: int | None = No
             row = frame.iloc[int(row_index)]
             ctl = next(c for c in spec.controllers
                        if c.name == row['controller'] and c.preset == row['preset'])
-            batch = simulate_batch(ctl.name, {c: [row[c]] for c in COEFFICIENTS}, spec.case,
-                                   disturbance_scale=[row['disturbance_scale']],
-                                   duration=spec.duration, rate=float(row['rate']),
-                                   preset=ctl.preset, gains=dict(ctl.gains),
-                                   transient=spec.transient)
-            plant = {f'arm.{c}': float(row[c]) for c in COEFFICIENTS}
-            plant.update(_custom_disturbance(spec, float(row['disturbance_scale'])))
-            controller = {f'{ctl.name}.preset': ctl.preset,
-                          **{f'{ctl.name}.{k}': v for k, v in ctl.gains.items()}}
+            point = spec.run(ctl, {**{c: float(row[c]) for c in COEFFICIENTS},
+                                   'disturbance_scale': float(row['disturbance_scale']),
+                                   'rate': float(row['rate']), 'delay_steps': 0,
+                                   'substeps': 1}).replace(mode='lockstep')
+            batch = simulate_batch(point)   # its offline twin
             label = f'[{n + 1}/{len(chosen)}] {ctl.name} sample {int(row["sample"])}'
-            run = run_case(ctl.name, 'custom', output / 'ros' / f'{ctl.name}_{row["sample"]}',
-                           monitor, Progress(), 'lockstep', spec.duration,
-                           float(row['rate']), label, plant_params=plant,
-                           controller_params=controller)
+            run = run_case(point, output / 'ros' / f'{ctl.name}_{row["sample"]}', monitor,
+                           Progress(), label)
             entry = {'controller': ctl.name, 'preset': ctl.preset,
                      'sample': int(row['sample']), 'row_failure': row['failure'],
                      'batch_failure': batch.failure[0] or '', 'note': run.note}
@@ -287,19 +279,3 @@ def verify_ros(spec: SweepSpec, output: Path, points: int, seed: int | None = No
                     'controller, plant) in lockstep; the batch side is the same point at '
                     'delay_steps = 0 and substeps = 1, the timing of lockstep. Differences '
                     'are over the steady metrics of the report table.'}
-
-
-def _custom_disturbance(spec: SweepSpec, scale: float) -> dict[str, Any]:
-    """plant_simulator parameters for scale times the sweep's disturbance shape."""
-    shape = CASES[spec.case] if isinstance(spec.case, str) else spec.case
-    params: dict[str, Any] = {}
-    for axis_name in ('phi', 'ell'):
-        axis = getattr(shape, axis_name)
-        prefix = f'disturbance.{axis_name}.'
-        params[prefix + 'amplitudes'] = [scale * s.amplitude for s in axis.sinusoids]
-        params[prefix + 'frequencies'] = [s.frequency for s in axis.sinusoids]
-        params[prefix + 'phases'] = [s.phase for s in axis.sinusoids]
-        params[prefix + 'constant'] = scale * axis.constant
-        params[prefix + 'step'] = scale * axis.step
-        params[prefix + 'step_time'] = axis.step_time
-    return params

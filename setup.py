@@ -36,7 +36,7 @@ setup(
     version='0.1.0',
     packages=find_packages(exclude=['test', 'test.*', 'bench']),
     # The fair presets' committed tune result, read by debc_ros.core.controllers.fair.
-    package_data={'debc_ros.core.controllers': ['fair.json'],
+    package_data={'debc_ros.core.controllers': ['fair.json', 'fair_500hz.json', 'fair_edge.json'],
                   # The Fast DDS profile every executable loads (debc_ros.nodes.runtime).
                   'debc_ros.nodes': ['fastdds.xml']},
     data_files=[

@@ -174,10 +174,11 @@ def test_data_files_installed(workspace, installed):
 
 
 def test_package_data_installed(workspace, installed):
-    # Read at run time beside their modules: the fair presets and the nodes' Fast DDS profile.
+    # Read at run time beside their modules: the tuned presets and the nodes' Fast DDS profile.
     source = workspace / 'src' / PACKAGE / PACKAGE
     package = Path(installed['module']).parent
-    for relative in ('core/controllers/fair.json', 'nodes/fastdds.xml'):
+    for relative in ('core/controllers/fair.json', 'core/controllers/fair_500hz.json',
+                     'core/controllers/fair_edge.json', 'nodes/fastdds.xml'):
         assert (package / relative).read_bytes() == (source / relative).read_bytes(), relative
 
 

@@ -21,7 +21,7 @@ import subprocess
 import sys
 
 from debc_ros.apps.sweep import draw_samples, parse_spec
-from debc_ros.apps.tune import main
+from debc_ros.apps.tune import main, mark_front, TuneSettings
 from debc_ros.core import tuning
 from debc_ros.core.batch import COEFFICIENTS
 from debc_ros.core.controllers import REGISTRY
@@ -31,8 +31,10 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 LAWS = ('debc', 'smc', 'adaptive')
+# At the edge (no margin, one sample of delay): a budget this small finds a feasible candidate of
+# every law only there.
 TINY = ['--population', '5', '--generations', '1', '--train', '1', '--test', '2',
-        '--workers', '1', '--no-progress']
+        '--workers', '1', '--no-progress', '--margin', '0', '--extra-delay', '0']
 
 
 def _env():
@@ -59,6 +61,8 @@ def tiny(tmp_path_factory):
 def test_tiny_tune_is_reproduced_by_simulate(tiny):
     assert tiny['partial'] is False and set(tiny['controllers']) == set(LAWS)
     s = tiny['settings']
+    assert (s['rate'], s['margin'], s['extra_delay'], s['checked_delays']) == (1000.0, 0.0, 0, [1])
+    assert s['command'].endswith('--margin 0 --extra-delay 0')
     assert (s['population'], s['generations'], s['train_plants'], s['test_plants']) == \
         (5, 1, 1, 2)
     assert s['evaluations_per_law'] == 10 and s['test_seed'] != s['train_seed']
@@ -97,6 +101,11 @@ def test_tuned_gains_come_from_the_documented_search_space(tiny):
     (['--effort-limits', '400', '-1'], '--effort-limits: must be two finite values > 0'),
     (['--workers', '0'], '--workers: must be >= 1'),
     (['--train', 'many'], "argument --train: invalid int value: 'many'"),
+    (['--margin', '1'], '--margin: must be in [0, 1), got 1'),
+    (['--rate', '0'], '--rate: must be in [1, 10000] Hz, got 0'),
+    (['--extra-delay', '-1'], '--extra-delay: must be >= 0, got -1'),
+    (['--front-margins', '0,1.2'], '--front-margins: each must be in [0, 1)'),
+    (['--front-variations', 'x'], 'want numbers separated by commas'),
 ])
 def test_bad_option_is_one_line_and_exit_2(argv, message, tmp_path, capsys):
     try:
@@ -126,3 +135,49 @@ def test_training_and_held_out_arms_are_the_sweeps_draws():
         np.testing.assert_array_equal(mine[c], drawn[c])
         assert np.all((mine[c] >= getattr(bounds, c)[0]) & (mine[c] <= getattr(bounds, c)[1]))
     assert not np.array_equal(tuning.draw_plants(6, 7)['alpha_m'], mine['alpha_m'])
+
+
+def test_settings_name_their_command_rate_and_margin():
+    settings = TuneSettings(rate=500.0, margin=0.01, seed=12345678)
+    assert settings.command == 'tune --output DIR --seed 12345678 --rate 500 --margin 0.01'
+    problem = settings.problem()
+    assert (problem.rate, problem.margin, problem.extra_delay, problem.delays) == \
+        (500.0, 0.01, 1, (1, 2))
+    assert problem.ideal_variation == tuning.ideal_variation(500.0)
+    assert TuneSettings().command == 'tune --output DIR'
+
+
+def test_front_points_dominated_or_infeasible_are_off_the_front():
+    points = [{'objective': 1.0, 'margin': 0.01, 'variation': 1.2, 'feasible': True},
+              {'objective': 2.0, 'margin': 0.005, 'variation': 1.1, 'feasible': True},
+              {'objective': 0.5, 'margin': 0.002, 'variation': 1.4, 'feasible': True},
+              {'objective': 0.1, 'margin': 0.05, 'variation': 1.0, 'feasible': False},
+              {'objective': 1.0, 'margin': 0.01, 'variation': 1.3, 'feasible': True}]
+    mark_front(points, 'margin')
+    # The second has less margin and more error than the first; the fourth is infeasible.
+    assert [p['on_front'] for p in points] == [True, False, True, False, True]
+    mark_front(points, 'variation')
+    assert [p['on_front'] for p in points] == [True, True, True, False, False]
+
+
+def test_a_tiny_front_writes_points_json_and_figures(tmp_path):
+    out = tmp_path / 'front'
+    run = subprocess.run([sys.executable, '-m', 'debc_ros.apps.tune', '--output', str(out),
+                          '--front', '--controllers', 'debc,adaptive', '--front-margins',
+                          '0,0.004', '--front-variations', '1.5', *TINY[:-4]],
+                         capture_output=True, text=True, timeout=300, env=_env(), cwd=ROOT)
+    assert run.returncode == 0, run.stdout + run.stderr
+    front = json.loads((out / 'front.json').read_text())
+    assert front['levels'] == {'margin': [0.0, 0.004], 'variation': [1.5]}
+    assert set(front['fronts']) == {'margin', 'variation'}
+    for kind, laws in front['fronts'].items():
+        assert set(laws) == {'debc', 'adaptive'}
+        for law, points in laws.items():
+            assert [p['level'] for p in points] == front['levels'][kind]
+            for p in points:
+                radius = max(tuning.robust_radius(law, p['gains'], 1000.0, d) for d in (1, 2))
+                assert p['margin'] == pytest.approx(1.0 - radius, rel=1e-9, abs=1e-12)
+                if kind == 'margin' and p['feasible']:
+                    assert p['margin'] >= p['level']
+        assert (out / f'front_{kind}.png').stat().st_size > 10_000
+    assert 'front of debc' in run.stdout

@@ -28,6 +28,7 @@ after writing the laws already finished, marked partial.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -50,6 +51,9 @@ GENERATIONS = 40
 TRAIN = 16
 TEST = 200
 SEED = 0
+#: The robustness asked of every tuned law (docs/tuning.md, "Margin", says why these).
+MARGIN = 0.005
+EXTRA_DELAY = 1
 
 
 class OptionError(ValueError):
@@ -61,7 +65,9 @@ class TuneSettings:
 
     def __init__(self, laws: Sequence[str] | None = None, seed: int = SEED,
                  population: int = POPULATION, generations: int = GENERATIONS, train: int = TRAIN,
-                 test: int = TEST, effort_limits: Sequence[float] | None = None) -> None:
+                 test: int = TEST, effort_limits: Sequence[float] | None = None,
+                 rate: float = tuning.RATE, margin: float = MARGIN,
+                 extra_delay: int = EXTRA_DELAY) -> None:
         tunable, self.skipped = tunable_laws()
         laws = tunable if laws is None else tuple(laws)
         unknown = [law for law in laws if law not in tunable]
@@ -76,6 +82,13 @@ class TuneSettings:
                                    ('--test', test, 1)):
             if value < least:
                 raise OptionError(f'{name}: must be >= {least}, got {value}')
+        if not (math.isfinite(rate) and 1.0 <= rate <= 10000.0):
+            raise OptionError(f'--rate: must be in [1, 10000] Hz, got {rate:g}')
+        if not (math.isfinite(margin) and 0.0 <= margin < 1.0):
+            raise OptionError(f'--margin: must be in [0, 1), got {margin:g}')
+        if extra_delay < 0:
+            raise OptionError(f'--extra-delay: must be >= 0, got {extra_delay}')
+        self.rate, self.margin, self.extra_delay = float(rate), float(margin), int(extra_delay)
         if effort_limits is not None:
             if len(effort_limits) != 2 or not all(math.isfinite(v) and v > 0.0
                                                   for v in effort_limits):
@@ -85,6 +98,16 @@ class TuneSettings:
         self.laws, self.seed, self.population = tuple(laws), seed, population
         self.generations, self.train, self.test = generations, train, test
         self.effort_limits = effort_limits
+
+    @property
+    def problem_delays(self) -> tuple[int, ...]:
+        return tuple(range(tuning.DELAY_STEPS, tuning.DELAY_STEPS + self.extra_delay + 1))
+
+    def problem(self) -> tuning.TuningProblem:
+        """Give the tuning problem these settings pose: its training arms, rate and margin."""
+        return tuning.TuningProblem(tuning.draw_plants(self.train_seed, self.train),
+                                    tuning.ideal_variation(self.rate), self.effort_limits,
+                                    self.rate, self.margin, self.extra_delay)
 
     @property
     def train_seed(self) -> int:
@@ -110,9 +133,12 @@ class TuneSettings:
                                        ('--population', self.population, POPULATION),
                                        ('--generations', self.generations, GENERATIONS),
                                        ('--train', self.train, TRAIN),
-                                       ('--test', self.test, TEST)):
+                                       ('--test', self.test, TEST),
+                                       ('--rate', self.rate, tuning.RATE),
+                                       ('--margin', self.margin, MARGIN),
+                                       ('--extra-delay', self.extra_delay, EXTRA_DELAY)):
             if value != default:
-                words += [option, str(value)]
+                words += [option, str(value) if isinstance(value, int) else f'{value:g}']
         if self.effort_limits:
             words += ['--effort-limits', *(f'{v:g}' for v in self.effort_limits)]
         return ' '.join(words)
@@ -127,7 +153,9 @@ class TuneSettings:
             'optimiser': 'scipy.optimize.differential_evolution, strategy best1bin, mutation '
                          '(0.5, 1), recombination 0.7, tol 0, polish False, vectorized, '
                          'Latin hypercube start with the default preset as first member',
-            'case': tuning.CASE, 'rate': tuning.RATE, 'delay_steps': tuning.DELAY_STEPS,
+            'case': tuning.CASE, 'rate': self.rate, 'delay_steps': tuning.DELAY_STEPS,
+            'margin': self.margin, 'extra_delay': self.extra_delay,
+            'checked_delays': list(self.problem_delays),
             'duration': tuning.DURATION, 'transient': tuning.TRANSIENT,
             'error_scales': list(tuning.ERROR_SCALES), 'failure_cost': tuning.FAILURE_COST,
             'variation_factor': tuning.VARIATION_FACTOR,
@@ -146,9 +174,10 @@ def evaluate_chunk(problem: tuning.TuningProblem, law: str, candidates: list[dic
     return tuning.evaluate(problem, law, candidates)
 
 
-def held_out_chunk(law: str, gains: dict, plants: dict[str, np.ndarray]) -> dict[str, Any]:
+def held_out_chunk(law: str, gains: dict, plants: dict[str, np.ndarray],
+                   rate: float = tuning.RATE) -> dict[str, Any]:
     """One Dask task: the tuned law on a share of the held-out arms."""
-    result = simulate_batch(tuning.training_run(law, gains, plants))
+    result = simulate_batch(tuning.training_run(law, gains, plants, rate))
     return {'metrics': result.metrics, 'failed': result.failed}
 
 
@@ -220,14 +249,18 @@ def _tune_law(engine: _Engine, problem: tuning.TuningProblem, law: str, settings
     values = space.values(result.x)
     gains = space.gains(values)
     best = tuning.evaluate(problem, law, [gains]).row(0)
-    robust = best['robust_spectral_radius'] < 1.0
-    true = simulate(tuning.training_run(law, gains))
+    robust = problem.robust(best['robust_spectral_radius'])
+    true = simulate(tuning.training_run(law, gains, rate=problem.rate))
     feasible = best['cost'] < tuning.INFEASIBLE
     return {'gains': gains, 'knobs': values, 'robust_stable': bool(robust),
             'feasible': bool(feasible), 'objective': best['objective'],
             'constraints': {k: best[k] for k in ('robust_spectral_radius', 'variation_ratio',
                                                  'peak_input_steady')},
-            'true_plant': dict(true.metrics.as_dict(), failure=true.failure),
+            'robust_radius_by_delay': {str(d): tuning.robust_radius(law, gains, problem.rate, d)
+                                       for d in range(tuning.DELAY_STEPS,
+                                                      tuning.DELAY_STEPS + 2)},
+            'true_plant': dict(true.metrics.as_dict() if true.metrics else {},
+                               failure=true.failure),
             'evaluations': int(evaluated[0]), 'generations': int(result.nit),
             'wall_s': time.perf_counter() - wall}
 
@@ -235,8 +268,8 @@ def _tune_law(engine: _Engine, problem: tuning.TuningProblem, law: str, settings
 def _test_law(engine: _Engine, law: str, gains: dict, settings: TuneSettings) -> dict[str, Any]:
     plants = tuning.draw_plants(settings.test_seed, settings.test)
     shares = _split(settings.test, engine.workers)
-    parts = engine.run(held_out_chunk, [(law, gains, {c: plants[c][s] for c in COEFFICIENTS})
-                                        for s in shares])
+    parts = engine.run(held_out_chunk, [(law, gains, {c: plants[c][s] for c in COEFFICIENTS},
+                                         settings.rate) for s in shares])
     metrics = {name: np.empty(settings.test) for name in parts[0]['metrics']}
     failed = np.empty(settings.test, dtype=bool)
     for share, part in zip(shares, parts):
@@ -249,15 +282,144 @@ def _test_law(engine: _Engine, law: str, gains: dict, settings: TuneSettings) ->
 def run_tune(settings: TuneSettings, output: Path | str, scheduler: str | None = None,
              workers: int | None = None, progress: bool = True) -> dict[str, Any]:
     """Tune every law of settings and write output/tuned.json; returns what it wrote."""
-    output = Path(output)
+    def work(engine: _Engine, tick: Callable[[int, str], None], laws: dict) -> None:
+        problem = settings.problem()
+        for law in settings.laws:
+            entry = _tune_law(engine, problem, law, settings, lambda n, law=law: tick(n, law))
+            entry['test_set'] = _test_law(engine, law, entry['gains'], settings)
+            laws[law] = entry
+
+    def write(report: dict[str, Any]) -> None:
+        report['controllers'] = report.pop('results')
+        report['ideal_variation'] = list(tuning.ideal_variation(settings.rate))
+        (Path(output) / 'tuned.json').write_text(json.dumps(report, indent=1) + '\n')
+
+    return _on_cluster(settings, Path(output), scheduler, workers, progress,
+                       settings.evaluations * len(settings.laws), work, write)
+
+
+#: Levels of the fronts' constraints: margins (with the extra delay) and variation factors.
+FRONT_MARGINS = (0.0, 0.0025, 0.005, 0.0075, 0.01, 0.015)
+FRONT_VARIATIONS = (1.05, 1.25, 1.5, 2.0, 3.0)
+
+
+def run_front(settings: TuneSettings, output: Path | str, margins: Sequence[float] = FRONT_MARGINS,
+              variations: Sequence[float] = FRONT_VARIATIONS, scheduler: str | None = None,
+              workers: int | None = None, progress: bool = True) -> dict[str, Any]:
+    """
+    Trace each law's Pareto fronts by the epsilon-constraint method; write output/front.json.
+
+    For every level of one constraint (the margin, then the variation factor, the other at the
+    settings' value) the law is tuned again with the same budget and training arms; the fronts
+    are the non-dominated points: steady tracking error (the objective) against the margin
+    reached (1 - robust radius) and against the input variation reached (the larger ratio).
+    """
+    def work(engine: _Engine, tick: Callable[[int, str], None], fronts: dict) -> None:
+        base = settings.problem()
+        for kind, levels in (('margin', margins), ('variation', variations)):
+            for law in settings.laws:
+                points = fronts.setdefault(kind, {}).setdefault(law, [])
+                for level in levels:
+                    problem = (dataclasses.replace(base, margin=float(level)) if kind == 'margin'
+                               else dataclasses.replace(base, variation_factor=float(level)))
+                    entry = _tune_law(engine, problem, law, settings,
+                                      lambda n, law=law: tick(n, law))
+                    points.append(_front_point(float(level), entry))
+                mark_front(points, kind)
+
+    def write(report: dict[str, Any]) -> None:
+        report['fronts'] = report.pop('results')
+        report['levels'] = {'margin': list(margins), 'variation': list(variations)}
+        report['settings']['command'] = front_command(settings, margins, variations)
+        (Path(output) / 'front.json').write_text(json.dumps(report, indent=1) + '\n')
+        report['figures'] = [str(p) for p in front_figures(report, Path(output))]
+
+    count = settings.evaluations * len(settings.laws) * (len(margins) + len(variations))
+    return _on_cluster(settings, Path(output), scheduler, workers, progress, count, work, write)
+
+
+def front_command(settings: TuneSettings, margins: Sequence[float],
+                  variations: Sequence[float]) -> str:
+    """Give the command line that repeats a front (levels at their defaults left out)."""
+    words = [settings.command, '--front']
+    for option, levels, default in (('--front-margins', margins, FRONT_MARGINS),
+                                    ('--front-variations', variations, FRONT_VARIATIONS)):
+        if tuple(levels) != default:
+            words += [option, ','.join(f'{v:g}' for v in levels) or "''"]
+    return ' '.join(words)
+
+
+def _front_point(level: float, entry: dict[str, Any]) -> dict[str, Any]:
+    radius = entry['constraints']['robust_spectral_radius']
+    return {'level': level, 'feasible': entry['feasible'], 'objective': entry['objective'],
+            'margin': 1.0 - radius, 'radius_by_delay': entry['robust_radius_by_delay'],
+            'variation': max(entry['constraints']['variation_ratio']),
+            'true_plant_rms_error_steady': [entry['true_plant'].get('rms_error_steady_phi'),
+                                            entry['true_plant'].get('rms_error_steady_ell')],
+            'gains': entry['gains'], 'knobs': entry['knobs']}
+
+
+def mark_front(points: list[dict[str, Any]], kind: str) -> None:
+    """
+    Set each point's ``on_front``: feasible and not dominated by another feasible point.
+
+    Dominated: another is no worse in the objective and in the trade-off (a larger margin, or
+    a smaller variation) and better in one of them.
+    """
+    def better(a: dict, b: dict) -> bool:
+        trade_a, trade_b = (a['margin'], b['margin']) if kind == 'margin' else \
+            (-a['variation'], -b['variation'])
+        return (a['objective'] <= b['objective'] and trade_a >= trade_b
+                and (a['objective'] < b['objective'] or trade_a > trade_b))
+    for p in points:
+        p['on_front'] = bool(p['feasible']) and not any(
+            q['feasible'] and better(q, p) for q in points if q is not p)
+
+
+def front_figures(report: dict[str, Any], output: Path) -> list[Path]:
+    """Draw front_margin.png and front_variation.png: every law's front, the objective log."""
+    from matplotlib.figure import Figure  # Agg canvas; slow to import, so imported here
+    paths = []
+    axes_of = {'margin': ('margin reached: 1 - robust radius (one and two samples of delay)',
+                          'margin'),
+               'variation': ('input variation reached: steady total variation over the ideal',
+                             'variation')}
+    for kind, laws in report['fronts'].items():
+        fig = Figure(figsize=(6.4, 4.2))
+        ax = fig.add_subplot()
+        for law, points in laws.items():
+            front = sorted((p for p in points if p['on_front']), key=lambda p: p[kind])
+            others = [p for p in points if p['feasible'] and not p['on_front']]
+            line, = ax.plot([p[kind] for p in front], [p['objective'] for p in front], 'o-',
+                            label=law)
+            ax.plot([p[kind] for p in others], [p['objective'] for p in others], 'x',
+                    color=line.get_color(), alpha=0.6)
+        label, _ = axes_of[kind]
+        ax.set_xlabel(label)
+        ax.set_ylabel('objective: mean steady RMS e / amplitude')
+        ax.set_yscale('log')
+        ax.grid(True, which='both', alpha=0.3)
+        ax.legend()
+        ax.set_title(f'Pareto fronts at {report["settings"]["rate"]:g} Hz (x: not on the front)')
+        fig.tight_layout()
+        path = output / f'front_{kind}.png'
+        fig.savefig(path, dpi=110)
+        paths.append(path)
+    return paths
+
+
+def _on_cluster(settings: TuneSettings, output: Path, scheduler: str | None,
+                workers: int | None, progress: bool, candidates: int,
+                work: Callable[[_Engine, Callable[[int, str], None], dict], None],
+                write: Callable[[dict[str, Any]], None]) -> dict[str, Any]:
+    """Run work on a Dask session, then write; Ctrl-C keeps what finished (marked partial)."""
     output.mkdir(parents=True, exist_ok=True)
     wall0 = time.perf_counter()
     client, cluster = dask_client(scheduler, workers)
     startup = time.perf_counter() - wall0
     engine = _Engine(client, 1)
-    bar = Progress(settings.evaluations * len(settings.laws), label='tune',
-                   unit='candidates') if progress else None
-    laws: dict[str, Any] = {}
+    bar = Progress(candidates, label='tune', unit='candidates') if progress else None
+    results: dict[str, Any] = {}
     partial = False
     done = [0]
 
@@ -268,12 +430,7 @@ def run_tune(settings: TuneSettings, output: Path | str, scheduler: str | None =
 
     try:
         engine.workers = max(1, len(client.scheduler_info(n_workers=-1)['workers']))
-        problem = tuning.TuningProblem(tuning.draw_plants(settings.train_seed, settings.train),
-                                       tuning.ideal_variation(), settings.effort_limits)
-        for law in settings.laws:
-            entry = _tune_law(engine, problem, law, settings, lambda n, law=law: tick(n, law))
-            entry['test_set'] = _test_law(engine, law, entry['gains'], settings)
-            laws[law] = entry
+        work(engine, tick, results)
     except KeyboardInterrupt:
         partial = True
     except BaseException:
@@ -285,17 +442,40 @@ def run_tune(settings: TuneSettings, output: Path | str, scheduler: str | None =
         if bar:
             bar.close()
         shut_down(client, cluster, engine.pending if partial else [])
-        report = {'partial': partial, 'controllers': laws, 'settings': settings.as_dict(),
-                  'ideal_variation': list(tuning.ideal_variation()),
+        per_law = {k: v['wall_s'] for k, v in results.items()
+                   if isinstance(v, dict) and 'wall_s' in v}
+        report = {'partial': partial, 'results': results, 'settings': settings.as_dict(),
                   'engine': scheduler or 'embedded LocalCluster',
                   'timing': {'wall_s': time.perf_counter() - wall0, 'startup_s': startup,
                              'workers': engine.workers, 'tasks': engine.tasks,
                              'task_cpu_s': engine.cpu_s, 'task_wall_s': engine.task_wall_s,
-                             'per_law_s': {k: v['wall_s'] for k, v in laws.items()}}}
-        (output / 'tuned.json').write_text(json.dumps(report, indent=1) + '\n')
+                             'per_law_s': per_law}}
+        write(report)
     finally:
         restore()
     return report
+
+
+def _levels(text: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(v) for v in text.split(',') if v.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'want numbers separated by commas, got {text!r}') \
+            from None
+
+
+def _said_front(report: dict[str, Any], output: Path) -> int:
+    path = output / 'front.json'
+    if report['partial']:
+        return interrupted(f'interrupted: the finished points written to {path} (partial)')
+    for kind, laws in report['fronts'].items():
+        for law, points in laws.items():
+            front = [p for p in points if p['on_front']]
+            print(f'{kind} front of {law}: ' + (', '.join(
+                f'{p[kind]:.4g} -> {p["objective"]:.3g}' for p in front) or 'no feasible point'))
+    print(f'wrote {path} and {", ".join(Path(f).name for f in report["figures"])} in '
+          f'{report["timing"]["wall_s"]:.0f} s')
+    return 0
 
 
 class _Parser(argparse.ArgumentParser):
@@ -305,7 +485,7 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f'error: {message}\n')
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def _parser() -> _Parser:
     parser = _Parser(prog='tune', description='Tune debc, smc and adaptive by one procedure '
                                               '(docs/tuning.md) and write DIR/tuned.json.')
     parser.add_argument('--output', type=Path, required=True, help='output directory')
@@ -330,23 +510,62 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--effort-limits', type=float, nargs=2, metavar=('U1_MAX', 'U2_MAX'),
                         help='constrain the steady peak input on the true arm (A); default: '
                              "none, the paper's model")
+    parser.add_argument('--rate', type=float, default=tuning.RATE,
+                        help='controller rate (Hz) of every training run, held-out run and '
+                             f'stability check (default {tuning.RATE:g}); one sample of delay')
+    parser.add_argument('--margin', type=float, default=MARGIN,
+                        help='robustness margin M: the robust spectral radius over ModelBounds '
+                             'must be at most 1 - M, with one sample of delay and with each '
+                             f'extra sample of --extra-delay (default {MARGIN:g}; 0 with '
+                             '--extra-delay 0: stable at the edge, as the first fair presets)')
+    parser.add_argument('--extra-delay', type=int, default=EXTRA_DELAY,
+                        help='samples of delay beyond one that the margin must also hold for '
+                             f'(default {EXTRA_DELAY}: a realtime loop that holds a command)')
+    parser.add_argument('--front', action='store_true',
+                        help='trace Pareto fronts instead (DIR/front.json, front_margin.png, '
+                             'front_variation.png): each law tuned again at every level of '
+                             '--front-margins and of --front-variations, same budget and arms')
+    parser.add_argument('--front-margins', type=_levels,
+                        default=FRONT_MARGINS, metavar='M[,M...]',
+                        help='margins of the front (default '
+                             f'{",".join(f"{m:g}" for m in FRONT_MARGINS)})')
+    parser.add_argument('--front-variations', type=_levels,
+                        default=FRONT_VARIATIONS, metavar='F[,F...]',
+                        help='variation factors of the front (default '
+                             f'{",".join(f"{v:g}" for v in FRONT_VARIATIONS)})')
     parser.add_argument('--no-progress', action='store_true', help='no progress bar')
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = _parser()
     args = parser.parse_args(argv)
     try:
         if args.workers is not None and args.workers < 1:
             raise OptionError(f'--workers: must be >= 1, got {args.workers}')
         settings = TuneSettings([s.strip() for s in args.controllers.split(',')], args.seed,
                                 args.population, args.generations, args.train, args.test,
-                                args.effort_limits)
+                                args.effort_limits, args.rate, args.margin, args.extra_delay)
+        if any(not 0.0 <= m < 1.0 for m in args.front_margins):
+            raise OptionError('--front-margins: each must be in [0, 1)')
+        if any(not v > 0.0 for v in args.front_variations):
+            raise OptionError('--front-variations: each must be > 0')
     except OptionError as error:
         return fail(error)
     try:
-        report = run_tune(settings, args.output, args.scheduler, args.workers,
-                          progress=not args.no_progress)
+        if args.front:
+            report = run_front(settings, args.output, args.front_margins,
+                               args.front_variations, args.scheduler, args.workers,
+                               progress=not args.no_progress)
+        else:
+            report = run_tune(settings, args.output, args.scheduler, args.workers,
+                              progress=not args.no_progress)
     except (OSError, TimeoutError) as error:
         return fail(error)
     except KeyboardInterrupt:
         return interrupted('interrupted before the cluster started; nothing written')
+    if args.front:
+        return _said_front(report, args.output)
     path = args.output / 'tuned.json'
     if report['partial']:
         return interrupted(f'interrupted: {len(report["controllers"])} of {len(settings.laws)} '

@@ -34,21 +34,37 @@ from typing import Any
 from debc_ros.core import tuning
 from debc_ros.core.batch import simulate_batch
 from debc_ros.core.controllers import fair_compared, REGISTRY
-from debc_ros.core.controllers.fair import fair_result
+from debc_ros.core.controllers.fair import edge_result, fair_result, tuned_preset_for
 from debc_ros.core.markdown import table
 from debc_ros.core.reproduction import (CASES, CLAIMS, condition_name, judge, reason_lines,
                                         summarize)
 from debc_ros.core.simulator import simulate
 import numpy as np
 
-PRESETS = ('today', 'fair')
+PRESETS = ('today', 'edge', 'fair')
 CONDITIONS = ((1000.0, 1), (500.0, 1))
 
 
-def preset_gains(law: str, preset: str) -> dict[str, Any]:
-    """Every gain of a law under 'today' (its default preset) or 'fair'."""
+def tuned_for(rate: float) -> str:
+    """Name the tuned preset the comparison judges at this rate: the one tuned there."""
+    name = tuned_preset_for(rate)
+    if name is None:
+        msg = f'no tuned preset for {rate:g} Hz: run tune --rate {rate:g} (docs/tuning.md)'
+        raise ValueError(msg)
+    return name
+
+
+def preset_gains(law: str, preset: str, rate: float = tuning.RATE) -> dict[str, Any]:
+    """
+    Give every gain of a law under a preset set of the comparison.
+
+    today: its default preset; edge: the edge-tuned result (fair_edge.json, tuned at 1 kHz);
+    fair: the tuned preset of this rate, with its margin.
+    """
     cls = REGISTRY[law]
-    name = cls.default_preset if preset == 'today' else 'fair'
+    if preset == 'edge':
+        return dict(edge_result()['controllers'][law]['gains'])
+    name = cls.default_preset if preset == 'today' else tuned_for(rate)
     return {**{s.name: s.default for s in cls.PARAMETERS}, **cls.PRESETS[name]}
 
 
@@ -62,7 +78,8 @@ def _paper_arm(laws: tuple[str, ...], duration: float) -> tuple[list, dict]:
             for law in laws:
                 for case in CASES:
                     r = simulate(law, case, duration=duration, rate=rate, delay_steps=delay,
-                                 gains=preset_gains(law, preset), transient=tuning.TRANSIENT)
+                                 gains=preset_gains(law, preset, rate),
+                                 transient=tuning.TRANSIENT)
                     m = r.metrics.as_dict() if r.metrics is not None and r.failure is None \
                         else None
                     results[(law, case)] = m
@@ -82,7 +99,7 @@ def _held_out(laws: tuple[str, ...], seed: int, count: int, duration: float
         per_arm: dict[str, list[dict]] = {p: [{} for _ in range(count)] for p in PRESETS}
         for law in laws:
             groups = [(p, c) for p in PRESETS for c in CASES]
-            gain_sets = [preset_gains(law, p) for p, _ in groups]
+            gain_sets = [preset_gains(law, p, rate) for p, _ in groups]
             result = simulate_batch(
                 law, {k: np.tile(v, len(groups)) for k, v in plants.items()},
                 [c for _, c in groups for _ in range(count)], duration=duration, rate=rate,
@@ -120,7 +137,9 @@ def run(duration: float = tuning.DURATION) -> dict[str, Any]:
                                      if k.startswith(preset + ',')})
     return {'duration': duration, 'test_seed': seed, 'test_plants': count,
             'skipped': skipped,
-            'gains': {law: {p: preset_gains(law, p) for p in PRESETS} for law in laws},
+            'gains': {law: {f'{p}, {condition_name(r, d)}': preset_gains(law, p, r)
+                            for p in PRESETS for r, d in CONDITIONS} for law in laws},
+            'tuned_presets': {condition_name(r, d): tuned_for(r) for r, d in CONDITIONS},
             'table': table,
             'verdicts': {c: [v.__dict__ for v in vs] for c, vs in verdicts.items()},
             'summary': summary, 'held_out': rows, 'held_out_shares': shares}
@@ -141,8 +160,9 @@ def markdown(report: dict[str, Any]) -> str:
     """Render the comparison as the tables of docs/fair-comparison.md."""
     conds = [condition_name(r, d) for r, d in CONDITIONS]
     lines = ['### Verdicts', '',
-             "On the paper's arm (today / fair), and the share of the "
-             f"{report['test_plants']} held-out arms on which the claim holds (today / fair).",
+             "On the paper's arm (today / edge / fair), and the share of the "
+             f"{report['test_plants']} held-out arms on which the claim holds (today / edge / "
+             'fair).',
              '', 'Laws compared: ' + ', '.join(report['gains']) + '; left out: '
              + ('; '.join(f'{n} ({why})' for n, why in report['skipped'].items()) or 'none')
              + '.', '']
@@ -160,9 +180,9 @@ def markdown(report: dict[str, Any]) -> str:
     lines += table(('claim', *(f"paper's arm, {c}" for c in conds),
                     *(f'held-out arms, {c}' for c in conds)), rows)
     lines += ['']
-    lines += table(('claim', 'today', 'fair'),
-                   ([f'({claim})', report['summary']['today'][claim],
-                     report['summary']['fair'][claim]] for claim in CLAIMS))
+    lines += table(('claim', *PRESETS),
+                   ([f'({claim})', *(report['summary'][p][claim] for p in PRESETS)]
+                    for claim in CLAIMS))
     lines += ['', "### The paper's arm", '']
     rows = []
     for row in report['table']:

@@ -76,9 +76,9 @@ CHECK_TIMES = tuple(0.1 * k for k in range(10))
 
 
 def training_run(law: str, gains: Mapping[str, Any] | None = None,
-                 plants: Any = TRUE_PARAMETERS) -> Run:
-    """Describe the runs a tune costs and checks: the disturbed case at RATE with DELAY_STEPS."""
-    return Run(law, CASE, gains=dict(gains or {}), plant=plants, rate=RATE,
+                 plants: Any = TRUE_PARAMETERS, rate: float = RATE) -> Run:
+    """Describe the runs a tune costs and checks: the disturbed case with DELAY_STEPS."""
+    return Run(law, CASE, gains=dict(gains or {}), plant=plants, rate=rate,
                delay_steps=DELAY_STEPS, duration=DURATION, transient=TRANSIENT)
 
 
@@ -116,15 +116,37 @@ def ideal_variation(rate: float = RATE, duration: float = DURATION,
 
 @dataclass(frozen=True)
 class TuningProblem:
-    """What every evaluation shares: the training arms, the ideal variation, effort limits (A)."""
+    """
+    What every evaluation shares: the training arms, the ideal variation, effort limits (A).
+
+    rate (Hz) of every run and check. Robustly stable means: the robust spectral radius is below
+    1 and at most ``1 - margin`` with DELAY_STEPS and with each of ``extra_delay`` more samples
+    of delay. A radius r at rate f bounds the slowest decay of the loop's modes on the worst arm
+    near ``-f ln r`` 1/s, so a margin M asks for about ``M f`` 1/s.
+    """
 
     train: Mapping[str, np.ndarray]
     ideal_variation: tuple[float, float]
     effort_limits: tuple[float, float] | None = None
+    rate: float = RATE
+    margin: float = 0.0
+    extra_delay: int = 0
+    variation_factor: float = VARIATION_FACTOR
 
     @property
     def plants(self) -> int:
         return len(self.train['alpha_m'])
+
+    @property
+    def delays(self) -> tuple[int, ...]:
+        return tuple(range(DELAY_STEPS, DELAY_STEPS + self.extra_delay + 1))
+
+    def radius(self, law: str, gains: Mapping[str, Any]) -> float:
+        """Give the worst robust radius over the checked delays."""
+        return max(robust_radius(law, gains, self.rate, d) for d in self.delays)
+
+    def robust(self, radius: Any) -> Any:
+        return (np.asarray(radius) < 1.0) & (np.asarray(radius) <= 1.0 - self.margin)
 
 
 def robust_radius(law: str, gains: Mapping[str, Any], rate: float = RATE,
@@ -213,19 +235,19 @@ def evaluate(problem: TuningProblem, law: str, candidates: Sequence[Mapping[str,
     with the candidate's gains as per-run arrays, so each run is simulate with those gains.
     """
     count = len(candidates)
-    radius = np.array([robust_radius(law, g) for g in candidates])
-    cost = UNSTABLE + (radius - 1.0)
+    radius = np.array([problem.radius(law, g) for g in candidates])
+    cost = UNSTABLE + (radius - min(1.0, 1.0 - problem.margin))
     objective = np.full(count, np.nan)
     ratio = np.full((count, 2), np.nan)
     peak = np.full((count, 2), np.nan)
     failures: list = [None] * count
-    stable = np.flatnonzero(radius < 1.0)
+    stable = np.flatnonzero(problem.robust(radius))
     if len(stable):
         per = problem.plants + 1
         plants = {c: np.tile(np.append(problem.train[c], getattr(TRUE_PARAMETERS, c)),
                              len(stable)) for c in COEFFICIENTS}
         result = simulate_batch(training_run(
-            law, stack_gains([candidates[i] for i in stable], per), plants))
+            law, stack_gains([candidates[i] for i in stable], per), plants, problem.rate))
         runs = run_costs(result.metrics, result.failed).reshape(len(stable), per)
         objective[stable] = runs[:, :-1].mean(axis=1)
         true = np.arange(len(stable)) * per + per - 1
@@ -233,7 +255,7 @@ def evaluate(problem: TuningProblem, law: str, candidates: Sequence[Mapping[str,
         for joint, name in enumerate(('phi', 'ell')):
             ratio[stable, joint] = result.metrics[f'chattering_steady_{name}'][true] / ideal[joint]
             peak[stable, joint] = result.metrics[f'max_input_steady_{name}'][true]
-        violation = np.maximum(ratio[stable] / VARIATION_FACTOR - 1.0, 0.0).sum(axis=1)
+        violation = np.maximum(ratio[stable] / problem.variation_factor - 1.0, 0.0).sum(axis=1)
         if problem.effort_limits is not None:
             limits = np.array(problem.effort_limits)
             violation = violation + np.maximum(peak[stable] / limits - 1.0, 0.0).sum(axis=1)

@@ -19,7 +19,7 @@ import math
 import re
 
 from debc_ros.core import controllers
-from debc_ros.core.controllers import base, discover, fair, fair_compared, make_controller, \
+from debc_ros.core.controllers import discover, fair, fair_compared, make_controller, \
     register, REGISTRY
 from debc_ros.core.controllers.base import DEFAULT_BOUNDS
 from debc_ros.core.disturbance import AxisDisturbance, Disturbance
@@ -200,7 +200,8 @@ def test_construction_refusals_say_why():
         assert str(error.value) == f'controller period must be > 0 s, got {period!r}'
     with pytest.raises(ValueError) as error:
         make_controller('debc', 1e-3, preset='fast')
-    assert str(error.value) == "debc has no preset 'fast'; known: tuned, paper_gains, paper, fair"
+    assert str(error.value) == ("debc has no preset 'fast'; known: tuned, paper_gains, paper, "
+                                'fair, fair_500hz')
     with pytest.raises(ValueError) as error:
         make_controller('pid', 1e-3)
     assert str(error.value) == ("unknown controller 'pid'; known: adaptive, computed_torque, "
@@ -312,8 +313,9 @@ def test_a_broken_entry_point_is_a_warning_naming_it_and_the_rest_stays(monkeypa
 
 
 def test_a_tunable_law_without_a_tune_has_no_fair_preset_instead_of_failing(monkeypatch):
-    for module in (fair, base, controllers):
-        monkeypatch.setattr(module, 'fair_laws', lambda: ('debc', 'adaptive'))
+    covered = {'fair': ('debc', 'adaptive')}
+    monkeypatch.setattr(fair, 'tuned_laws', lambda preset='fair': covered.get(preset, ()))
+    monkeypatch.setattr(controllers, 'fair_laws', lambda: covered['fair'])
     smc = REGISTRY['smc']
     assert list(smc.PRESETS) == ['paper'] and 'fair' not in smc.PRESETS
     with pytest.raises(ValueError, match="smc has no preset 'fair'; known: paper"):

@@ -26,6 +26,7 @@ from pathlib import Path
 import re
 
 from debc_ros.core import comparison
+from debc_ros.core.controllers.fair import tuned_result
 from debc_ros.core.reproduction import markdown, run
 from debc_ros.core.simulator import simulate
 import pytest
@@ -210,15 +211,17 @@ def test_fair_comparison_today_is_the_reproduction(report, fair_report):
     for cond, verdicts in report['verdicts'].items():
         if f'today, {cond}' in fair_report['verdicts']:
             assert fair_report['verdicts'][f'today, {cond}'] == verdicts, cond
-    # The fair presets' held-out numbers at the tuning condition are the tune's own test set.
-    tuned = comparison.fair_result()['controllers']
+    # The fair presets' held-out numbers at each rate are the test set of the tune at that rate.
+    checked = set()
     for row in fair_report['held_out']:
-        if (row['preset'], row['condition'], row['case']) == ('fair', '1000 Hz, delay 1',
-                                                              'disturbed'):
-            held = tuned[row['controller']]['test_set']
+        if row['preset'] == 'fair' and row['case'] == 'disturbed':
+            preset = fair_report['tuned_presets'][row['condition']]
+            held = tuned_result(preset)['controllers'][row['controller']]['test_set']
             assert {k: row[k] for k in ('failures', 'success_rate', 'median', 'p95',
                                         'metrics')} == \
                 {k: held[k] for k in ('failures', 'success_rate', 'median', 'p95', 'metrics')}
+            checked.add(preset)
+    assert checked == {'fair', 'fair_500hz'}
 
 
 def test_fair_comparison_command_prints_the_page_and_writes_the_json(monkeypatch, capsys,
@@ -241,3 +244,32 @@ def test_fair_comparison_command_help(capsys):
     out = capsys.readouterr().out
     assert out.startswith('usage: comparison [-h] [--json JSON]\n')
     assert "\nJudge section 5's claims with the fair presets.\n" in out
+
+
+def test_the_pareto_fronts_of_the_docs_are_their_points():
+    # docs/fair-fronts.json: each point's margin is its gains' check, its level is kept, and
+    # the front is the non-dominated feasible points; the page shows the figures drawn from it.
+    import copy
+
+    from debc_ros.apps.tune import MARGIN, mark_front
+    from debc_ros.core import tuning
+    fronts = json.loads((ROOT / 'docs' / 'fair-fronts.json').read_text(encoding='utf-8'))
+    assert fronts['partial'] is False and fronts['settings']['rate'] == 1000.0
+    for kind, laws in fronts['fronts'].items():
+        assert set(laws) == {'debc', 'adaptive', 'smc'}
+        for law, points in laws.items():
+            assert [p['level'] for p in points] == fronts['levels'][kind]
+            for p in points:
+                radius = max(tuning.robust_radius(law, p['gains'], 1000.0, d) for d in (1, 2))
+                assert p['margin'] == pytest.approx(1.0 - radius, rel=1e-9, abs=1e-12)
+                if p['feasible'] and kind == 'margin':
+                    assert p['margin'] >= p['level'] and p['variation'] <= 1.5
+                if p['feasible'] and kind == 'variation':
+                    assert p['variation'] <= p['level'] and p['margin'] >= MARGIN
+            again = copy.deepcopy(points)
+            mark_front(again, kind)
+            assert [p['on_front'] for p in again] == [p['on_front'] for p in points]
+    page = (ROOT / 'docs' / 'fair-comparison.md').read_text(encoding='utf-8')
+    for kind in fronts['fronts']:
+        assert f'(images/front_{kind}.png)' in page
+        assert (ROOT / 'docs' / 'images' / f'front_{kind}.png').stat().st_size > 10_000

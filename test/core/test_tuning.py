@@ -17,11 +17,13 @@
 import dataclasses
 import math
 
+from debc_ros.apps.tune import MARGIN
 from debc_ros.core import tuning
 from debc_ros.core.batch import COEFFICIENTS
 from debc_ros.core.controllers import make_controller, REGISTRY
 from debc_ros.core.controllers.debc import correction_gain, lyapunov_p
-from debc_ros.core.controllers.fair import fair_result
+from debc_ros.core.controllers.fair import (edge_result, fair_result, tuned_preset_for,
+                                            TUNED_PRESETS, tuned_result)
 from debc_ros.core.controllers.search import double_pole
 from debc_ros.core.disturbance import disturbance_case
 from debc_ros.core.model import rk4_step, TRUE_PARAMETERS
@@ -53,26 +55,78 @@ def _cost(law, gains, plant):
     return m.rms_error_steady[0] / (math.pi / 2) + m.rms_error_steady[1] / 0.2
 
 
+@pytest.mark.parametrize('preset', TUNED_PRESETS)
 @pytest.mark.parametrize('law', LAWS)
-def test_committed_fair_preset_is_robust_and_reproduces_its_numbers(law):
-    entry = fair_result()['controllers'][law]
+def test_committed_tuned_preset_keeps_its_margin_and_reproduces_its_numbers(law, preset):
+    result = tuned_result(preset)
+    settings, entry = result['settings'], result['controllers'][law]
+    rate, margin = settings['rate'], settings['margin']
     cls = REGISTRY[law]
-    assert cls.PRESETS['fair'] == entry['gains']
+    assert cls.PRESETS[preset] == entry['gains']
     assert set(entry['gains']) == {p.name for p in cls.PARAMETERS}
-    assert entry['robust_stable'] is True
-    assert tuning.robust_radius(law, entry['gains']) < 1.0
-    r = simulate(law, 'disturbed', duration=5.0, rate=1000.0, delay_steps=1, preset='fair')
+    assert entry['robust_stable'] is True and margin > 0.0 and settings['extra_delay'] == 1
+    problem = tuning.TuningProblem(tuning.draw_plants(0, 1), (1.0, 1.0), rate=rate,
+                                   margin=margin, extra_delay=1)
+    # The radius is an eigenvalue computation: LAPACK may differ in the last bits run to run.
+    radius = problem.radius(law, entry['gains'])
+    assert radius == pytest.approx(entry['constraints']['robust_spectral_radius'], rel=1e-12)
+    assert entry['constraints']['robust_spectral_radius'] <= 1.0 - margin
+    assert entry['robust_radius_by_delay'] == pytest.approx({
+        str(d): tuning.robust_radius(law, entry['gains'], rate, d) for d in (1, 2)}, rel=1e-12)
+    r = simulate(law, 'disturbed', duration=5.0, rate=rate, delay_steps=1, preset=preset)
     assert dict(r.metrics.as_dict(), failure=r.failure) == entry['true_plant']
+    # A realtime loop that holds a command has one more sample of delay: still no failure.
+    held = simulate(law, 'disturbed', duration=5.0, rate=rate, delay_steps=2, preset=preset)
+    assert held.failure is None
 
 
-def test_committed_result_is_a_complete_default_run():
-    result = fair_result()
+@pytest.mark.parametrize(('preset', 'command', 'rate'), [
+    ('fair', 'tune --output DIR', 1000.0), ('fair_500hz', 'tune --output DIR --rate 500', 500.0)])
+def test_committed_results_are_complete_default_runs_at_their_rate(preset, command, rate):
+    result = tuned_result(preset)
     assert result['partial'] is False and set(result['controllers']) == set(LAWS)
     s = result['settings']
-    assert s['command'] == 'tune --output DIR'
+    assert s['command'] == command and s['rate'] == rate and tuned_preset_for(rate) == preset
     assert (s['population'], s['generations'], s['train_plants'], s['test_plants']) == (
         30, 40, 16, 200)
+    assert s['margin'] == MARGIN and s['checked_delays'] == [1, 2]
     assert all(e['feasible'] for e in result['controllers'].values())
+
+
+def test_the_edge_result_is_the_first_tune_without_a_margin():
+    edge = edge_result()
+    assert edge['settings']['command'] == 'tune --output DIR --margin 0 --extra-delay 0'
+    assert edge['settings']['rate'] == 1000.0 and edge['settings']['margin'] == 0.0
+    for law, entry in edge['controllers'].items():
+        radius = tuning.robust_radius(law, entry['gains'])
+        assert radius == pytest.approx(entry['constraints']['robust_spectral_radius'], rel=1e-12)
+        assert radius < 1.0, law
+        # At the edge: one more sample of delay and no arm of the box is certain.
+        assert tuning.robust_radius(law, entry['gains'], delay_steps=2) > 1.0, law
+    assert 'fair_edge' not in REGISTRY['debc'].PRESETS
+
+
+def test_a_margin_must_hold_at_every_checked_delay():
+    gains = edge_result()['controllers']['adaptive']['gains']
+    plants, ideal = tuning.draw_plants(3, 1), tuning.ideal_variation()
+    one = tuning.robust_radius('adaptive', gains)
+    two = tuning.robust_radius('adaptive', gains, delay_steps=2)
+    assert one < 0.99 < 1.0 < two
+    cases = [(0.0, 0, one, True), (0.01, 0, one, True), (0.02, 0, one, False),
+             (0.01, 1, two, False), (0.0, 1, two, False)]
+    for margin, extra, radius, robust in cases:
+        problem = tuning.TuningProblem(plants, ideal, margin=margin, extra_delay=extra)
+        assert problem.delays == tuple(range(1, 2 + extra))
+        ev = tuning.evaluate(problem, 'adaptive', [gains])
+        assert ev.radius[0] == radius, (margin, extra)
+        if robust:
+            assert ev.cost[0] == ev.objective[0] < tuning.INFEASIBLE
+        else:
+            assert math.isnan(ev.objective[0])
+            assert ev.cost[0] == tuning.UNSTABLE + radius - min(1.0, 1.0 - margin)
+    slow = tuning.TuningProblem(plants, ideal, rate=500.0, extra_delay=1)
+    assert slow.radius('adaptive', gains) == max(
+        tuning.robust_radius('adaptive', gains, 500.0, d) for d in (1, 2))
 
 
 @pytest.mark.parametrize('law', LAWS)

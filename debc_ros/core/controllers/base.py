@@ -38,7 +38,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass, replace
 from typing import Any, ClassVar, Iterator, Mapping, NamedTuple
 
-from debc_ros.core.controllers.fair import FAIR, fair_gains, fair_laws
+from debc_ros.core.controllers import fair
 from debc_ros.core.controllers.search import SearchSpace
 from debc_ros.core.model import ArmParameters, NOMINAL_PARAMETERS, PlantLimits, UNLIMITED
 from debc_ros.core.ops import Ops, SCALAR
@@ -83,32 +83,34 @@ class JointLoop:
 
 class Presets(Mapping):
     """
-    A law's named gain sets, and ``fair`` once a tune has covered the law.
+    A law's named gain sets, and its tuned presets (``fair``, ...) once a tune has covered it.
 
-    fair.json is read when a ``fair`` preset is first asked for, not at import, so a law a tune
-    has not reached yet has no ``fair`` preset instead of failing to load.
+    The tune results are read when a tuned preset is first asked for, not at import, so a law a
+    tune has not reached yet has no such preset instead of failing to load.
     """
 
     def __init__(self, law: str, fixed: Mapping[str, Mapping[str, Any]], tuned: bool) -> None:
         self._law, self._fixed, self._tuned = law, dict(fixed), tuned
 
-    def _has_fair(self) -> bool:
-        return self._tuned and FAIR not in self._fixed and self._law in fair_laws()
+    def _tuned_names(self) -> list[str]:
+        if not self._tuned:
+            return []
+        return [name for name in fair.TUNED_PRESETS
+                if name not in self._fixed and self._law in fair.tuned_laws(name)]
 
     def __getitem__(self, name: str) -> Mapping[str, Any]:
         if name in self._fixed:
             return self._fixed[name]
-        if name == FAIR and self._has_fair():
-            return fair_gains(self._law)
+        if name in self._tuned_names():
+            return fair.tuned_gains(self._law, name)
         raise KeyError(name)
 
     def __iter__(self) -> Iterator[str]:
         yield from self._fixed
-        if self._has_fair():
-            yield FAIR
+        yield from self._tuned_names()
 
     def __len__(self) -> int:
-        return len(self._fixed) + self._has_fair()
+        return len(self._fixed) + len(self._tuned_names())
 
 
 class Controller(ABC):

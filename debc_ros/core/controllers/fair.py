@@ -13,14 +13,20 @@
 # limitations under the License.
 
 """
-The ``fair`` presets: debc, smc and adaptive tuned by one procedure, from a committed result.
+The tuned presets: debc, smc and adaptive tuned by one procedure, from committed tune results.
 
-fair.json next to this module is the tuned.json of a default tune run (docs/tuning.md);
-regenerate it with::
+Each tuned preset is the tuned.json of one ``tune`` run (docs/tuning.md) next to this module,
+one per controller rate: ``fair`` at 1 kHz, ``fair_500hz`` at 500 Hz, each with the stated
+robustness margin. Regenerate them with::
 
     tune --output runs/tune && cp runs/tune/tuned.json debc_ros/core/controllers/fair.json
+    tune --output runs/tune500 --rate 500 && \
+        cp runs/tune500/tuned.json debc_ros/core/controllers/fair_500hz.json
 
-and then docs/fair-comparison.md (its first lines say how). Its settings hold the command too.
+and then docs/fair-comparison.md (its first lines say how). Their settings hold the command.
+fair_edge.json is the first tune, stable only at the edge (margin 0, one sample of delay): the
+comparison sets it beside the others; it is no preset, as one of its laws diverges with one
+more sample of delay.
 """
 
 from __future__ import annotations
@@ -31,22 +37,70 @@ import json
 from typing import Any
 
 FAIR_FILE = 'fair.json'
-#: The preset name of a law's tuned gains.
+#: The preset name of a law's tuned gains at 1 kHz.
 FAIR = 'fair'
+#: Every tuned preset and its file; its settings give the rate it was tuned for.
+TUNED_PRESETS = {FAIR: FAIR_FILE, 'fair_500hz': 'fair_500hz.json'}
+#: The edge-tuned result the comparison sets beside the tuned presets.
+EDGE_FILE = 'fair_edge.json'
 
 
-@lru_cache(maxsize=1)
+@lru_cache(maxsize=None)
+def _read(name: str) -> dict[str, Any] | None:
+    path = resources.files(__package__).joinpath(name)
+    if not path.is_file():
+        return None
+    return json.loads(path.read_text(encoding='utf-8'))
+
+
+def tuned_result(preset: str = FAIR) -> dict[str, Any]:
+    """Read a tuned preset's committed tune result from the installed package (once)."""
+    result = _read(TUNED_PRESETS[preset])
+    if result is None:
+        msg = f'no {TUNED_PRESETS[preset]} next to {__name__}: run tune (docs/tuning.md)'
+        raise FileNotFoundError(msg)
+    return result
+
+
 def fair_result() -> dict[str, Any]:
-    """Read the committed tune result from the installed package (once)."""
-    text = resources.files(__package__).joinpath(FAIR_FILE).read_text(encoding='utf-8')
-    return json.loads(text)
+    """Read the committed 1 kHz tune result."""
+    return tuned_result(FAIR)
+
+
+def edge_result() -> dict[str, Any]:
+    """Read the committed edge-tuned result (margin 0), compared beside the tuned presets."""
+    result = _read(EDGE_FILE)
+    if result is None:
+        msg = f'no {EDGE_FILE} next to {__name__}'
+        raise FileNotFoundError(msg)
+    return result
+
+
+def tuned_laws(preset: str = FAIR) -> tuple[str, ...]:
+    """Laws a tuned preset covers, in its tune's order; none if its file is not there."""
+    result = _read(TUNED_PRESETS[preset])
+    return () if result is None else tuple(result['controllers'])
 
 
 def fair_laws() -> tuple[str, ...]:
-    """Laws the committed tune covered, in its order."""
-    return tuple(fair_result()['controllers'])
+    """Laws the committed 1 kHz tune covered, in its order."""
+    return tuned_laws(FAIR)
+
+
+def tuned_gains(law: str, preset: str = FAIR) -> dict[str, Any]:
+    """Every gain of the law's tuned preset; a copy, so no caller changes the preset."""
+    return json.loads(json.dumps(tuned_result(preset)['controllers'][law]['gains']))
 
 
 def fair_gains(law: str) -> dict[str, Any]:
-    """Every gain of the law's ``fair`` preset; a copy, so no caller changes the preset."""
-    return json.loads(json.dumps(fair_result()['controllers'][law]['gains']))
+    """Every gain of the law's ``fair`` preset (1 kHz)."""
+    return tuned_gains(law, FAIR)
+
+
+def tuned_preset_for(rate: float) -> str | None:
+    """Name the tuned preset whose tune ran at this rate (Hz), if one is committed."""
+    for preset, name in TUNED_PRESETS.items():
+        result = _read(name)
+        if result is not None and result['settings']['rate'] == rate:
+            return preset
+    return None

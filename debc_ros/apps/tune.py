@@ -486,14 +486,14 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> _Parser:
-    parser = _Parser(prog='tune', description='Tune debc, smc and adaptive by one procedure '
+    laws, skipped = tunable_laws()
+    parser = _Parser(prog='tune', description=f'Tune {", ".join(laws)} by one procedure '
                                               '(docs/tuning.md) and write DIR/tuned.json.')
     parser.add_argument('--output', type=Path, required=True, help='output directory')
     parser.add_argument('--scheduler', help='address of a running Dask scheduler '
                                             '(tcp://host:8786); default: an embedded cluster')
     parser.add_argument('--workers', type=int, help='workers of the embedded cluster '
                                                     '(default: one per core)')
-    laws, skipped = tunable_laws()
     parser.add_argument('--controllers', default=','.join(laws),
                         help=f'comma-separated laws (default {",".join(laws)}; not tunable: '
                              + (', '.join(f'{n}, {why}' for n, why in skipped.items()) or 'none')

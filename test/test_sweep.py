@@ -115,6 +115,22 @@ def test_rows_columns_and_report(two_workers):
         assert (out / name).is_file() and (out / name).stat().st_size > 1000
 
 
+def test_a_spec_takes_a_tuned_preset_and_describes_its_samples_as_one_run():
+    from debc_ros.apps.sweep import draw_samples
+    from debc_ros.core.batch import simulate_batch
+    spec = parse_spec({**SMALL, 'rate': 500.0,
+                       'controllers': [{'name': 'debc', 'preset': 'fair_500hz'}]})
+    values = draw_samples(spec, 0, 3)
+    run = spec.run(spec.controllers[0], values)
+    assert run.preset == 'fair_500hz' and list(run.rate) == [500.0] * 3
+    batch = simulate_batch(run)
+    for i in range(3):
+        sim = simulate(run.member(i))
+        assert batch.failure[i] == sim.failure
+        for key, value in sim.metrics.as_dict().items():
+            assert math.isclose(batch.metrics[key][i], value, rel_tol=1e-9, abs_tol=1e-12), key
+
+
 def test_rows_rerun_with_simulate(two_workers):
     out, _ = two_workers
     frame = pd.read_parquet(out / 'results.parquet')

@@ -589,6 +589,9 @@ def main(argv: list[str] | None = None) -> int:
                         '%(default)s)')
     parser.add_argument('--case', default='disturbed', choices=sorted(CASES),
                         help='disturbance case of a single run (default: disturbed)')
+    parser.add_argument('--preset', default=None, metavar='NAME',
+                        help="preset of a single run's law (default: its default preset; "
+                             'fair, fair_500hz: the tuned ones, docs/tuning.md)')
     parser.add_argument('--realtime', action='store_true',
                         help='wall-clock timers instead of the deterministic lockstep mode')
     parser.add_argument('--duration', type=float, default=10.0, help='seconds per run')
@@ -621,6 +624,9 @@ def main(argv: list[str] | None = None) -> int:
         controllers = _controllers(args.controllers)
     except ValueError as error:
         parser.error(str(error))
+    presets = REGISTRY[args.controller].PRESETS
+    if args.preset is not None and args.preset not in presets:
+        parser.error(f'--preset {args.preset!r}: {args.controller} has ' + ', '.join(presets))
     if outage and not args.realtime:
         parser.error('--outage needs --realtime (lockstep waits for its controller)')
     if not args.duration > 0 or not args.rate > 0:
@@ -638,7 +644,8 @@ def main(argv: list[str] | None = None) -> int:
                                     controllers)
             print(f'report: {report}')
             return 0
-        run = Run(args.controller, args.case, rate=args.rate, duration=args.duration, mode=mode,
+        run = Run(args.controller, args.case, preset=args.preset, rate=args.rate,
+                  duration=args.duration, mode=mode,
                   limits=PlantLimits() if args.plant_limits else UNLIMITED)
         return _single(run, args.output, switches, outage,
                        {'max_bag_size': args.max_bag_size,

@@ -133,6 +133,12 @@ def test_a_runs_parameter_file_is_declared_parameters_with_valid_values(run, tmp
     assert data[prefix + 'controller']['ros__parameters']['controller_type'] == run.law
 
 
+def test_the_controller_offers_every_tuned_preset():
+    declared = controller.declared_parameters()
+    for law in ('debc', 'adaptive', 'smc'):
+        assert {'fair', 'fair_500hz'} <= set(declared[f'{law}.preset'].choices), law
+
+
 def test_controller_yaml_is_the_generated_one():
     text = (CONFIG / 'controller.yaml').read_text()
     assert text == controller.config_text(), \

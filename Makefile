@@ -36,9 +36,11 @@ mutation: $(STAMP)
 	@nice -n 19 $(VENV)/bin/mutmut run --max-children $(MUTATION_CHILDREN) $(MUTANTS)
 	@$(PY) tools/mutation_report.py -o runs/mutation/report.txt
 
-# Every benchmark but the soak run, which takes its --duration (30 min by default): make soak.
+# Every benchmark but the soak run, which takes its --duration (30 min by default: make soak),
+# and the stall stacks, which need py-spy and a stall (docs/benchmarks.md).
 bench: $(STAMP)
-	@for b in bench/bench_*.py; do [ $$b = bench/bench_soak.py ] || $(PY) $$b || exit 1; done
+	@for b in bench/bench_*.py; do case $$b in bench/bench_soak.py|bench/bench_stall_stacks.py) ;; \
+	  *) $(PY) $$b || exit 1 ;; esac; done
 
 soak: $(STAMP)
 	$(PY) bench/bench_soak.py

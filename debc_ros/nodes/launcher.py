@@ -46,6 +46,7 @@ import time
 from typing import Any, Callable, Iterable, Protocol, Sequence
 
 from debc_ros import contract
+from debc_ros.core.params import ros_value
 
 __all__ = ['Launch', 'LaunchError', 'namespace_args', 'Node', 'node_command', 'Process',
            'ros_value', 'start_node', 'START_ORDER', 'STARTUP_TIMEOUT', 'STOP_TIMEOUT']
@@ -194,22 +195,6 @@ class Process:
     def cpu_seconds(self) -> float:
         """User plus system CPU time of the finished process (s, from wait4); NaN before."""
         return math.nan if self.usage is None else self.usage.ru_utime + self.usage.ru_stime
-
-
-def ros_value(value: Any) -> str:
-    """
-    Render a value for ``-p name:=value`` as rcl parses it (YAML).
-
-    bool: true/false; list or tuple: [a, b] of rendered items (ints stay integers, floats
-    are written by repr, so an integer array and a double array keep their types); else str.
-    """
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, (list, tuple)):
-        return '[' + ', '.join(ros_value(v) for v in value) + ']'
-    if isinstance(value, float):
-        return repr(float(value))
-    return str(value)
 
 
 def namespace_args(namespace: str) -> tuple[str, ...]:

@@ -265,11 +265,15 @@ class LockstepRun:
     """
     Plant, generator and controller in lockstep, observed by the probe from x_0 on.
 
-    Started by launcher.Launch in the order that loses nothing: generator and controller, and
-    once the probe's subscriptions matched the controller's publishers (the graph alone shows a
-    publisher before DDS has matched it), the plant, which publishes x_0 only when the
-    controller, the probe and whatever else the probe's graph shows (another probe, a recorder
-    of the test) subscribe to its states, so the probe sees every state and every command.
+    Started by launcher.Launch: the controller, and once the probe's subscriptions matched its
+    publishers (the graph alone shows a publisher before DDS has matched it), the plant, which
+    publishes x_0 only when the controller, the probe and whatever else the probe's graph shows
+    (another probe, a recorder of the test) subscribe to its states, and re-sends it until the
+    first command. The generator comes last, once the probe has x_0: only then can the
+    controller answer it. A reader matches a writer only after the writer has matched it, so
+    without that wait the plant could run on while the probe's reader is still unmatched, and no
+    recorder paces it here: the states it sent meanwhile would leave the writer's history
+    unseen.
     """
 
     def __init__(self, nodes, probe, controller_type: str, case: str = 'disturbed',
@@ -301,18 +305,19 @@ class LockstepRun:
         # late command must not count as a dead controller, or the run would stop being
         # deterministic.
         self.launch.start(
-            [launcher.Node('trajectory_generator', {'rate': RATE}),
-             launcher.Node('controller', {'rate': RATE, 'controller_type': controller_type,
+            [launcher.Node('controller', {'rate': RATE, 'controller_type': controller_type,
                                           **paper, **controller_params}),
              launcher.Node('plant_simulator', {'case': case, 'rate': RATE, **plant})],
             ready=[(lambda: all(sink.matched >= 1 for sink in sinks),
                     "the probe's subscriptions matched to the controller")])
         self.phases.append(('controller matched, plant started', time.monotonic()))
+        self.launch.wait_for(lambda: len(self.states) > 0, DISCOVERY_TIMEOUT,
+                             'x_0 from the plant at the probe')
+        self.phases.append(('x_0 received', time.monotonic()))
+        self.launch.add(launcher.Node('trajectory_generator', {'mode': 'lockstep', 'rate': RATE}))
         self.generator, self.controller, self.plant = (
             self.launch[name] for name in ('trajectory_generator', 'controller',
                                            'plant_simulator'))
-        wait_until(lambda: len(self.states) > 0, DISCOVERY_TIMEOUT, 'x_0 from the plant')
-        self.phases.append(('x_0 received', time.monotonic()))
         self.processes = (self.controller, self.generator, self.plant)
 
     def stopped(self) -> bool:

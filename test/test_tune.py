@@ -152,12 +152,14 @@ def test_front_points_dominated_or_infeasible_are_off_the_front():
               {'objective': 2.0, 'margin': 0.005, 'variation': 1.1, 'feasible': True},
               {'objective': 0.5, 'margin': 0.002, 'variation': 1.4, 'feasible': True},
               {'objective': 0.1, 'margin': 0.05, 'variation': 1.0, 'feasible': False},
-              {'objective': 1.0, 'margin': 0.01, 'variation': 1.3, 'feasible': True}]
+              {'objective': 1.0, 'margin': 0.01, 'variation': 1.3, 'feasible': True},
+              {'objective': 1.5, 'margin': 0.01, 'variation': 1.25, 'feasible': True}]
     mark_front(points, 'margin')
-    # The second has less margin and more error than the first; the fourth is infeasible.
-    assert [p['on_front'] for p in points] == [True, False, True, False, True]
+    # The second has less margin and more error than the first; the fourth is infeasible; the
+    # last has the first's margin and more error. Equal points do not dominate each other.
+    assert [p['on_front'] for p in points] == [True, False, True, False, True, False]
     mark_front(points, 'variation')
-    assert [p['on_front'] for p in points] == [True, True, True, False, False]
+    assert [p['on_front'] for p in points] == [True, True, True, False, False, False]
 
 
 def test_a_tiny_front_writes_points_json_and_figures(tmp_path):

@@ -142,10 +142,11 @@ def test_a_custom_or_scaled_disturbance_reaches_the_plant_as_parameters():
     # The twin runs what the plant node runs: the scaled shape, not a scale of it.
     twin = scaled.replace(duration=0.5).twin()
     assert twin.disturbance_scale == 1.0 and twin.case == disturbance_case('disturbed').scaled(0.5)
-    shape = disturbance_case('disturbed')
-    for t in np.linspace(0.0, 2.0, 41):
-        d, s = shape.scaled(0.5)(t), ScaledDisturbance(shape, 0.5)(t)
-        assert d == pytest.approx(s, rel=1e-15, abs=1e-15)
+    # Every part of a shape scales: sinusoids, constant and step (CUSTOM has all three).
+    for shape in (disturbance_case('disturbed'), CUSTOM):
+        for t in np.linspace(0.0, 2.0, 41):
+            d, s = shape.scaled(0.5)(t), ScaledDisturbance(shape, 0.5)(t)
+            assert d == pytest.approx(s, rel=1e-15, abs=1e-15), t
 
 
 @pytest.mark.parametrize(('run', 'says'), [

@@ -48,12 +48,10 @@ from debc_ros.core.params import ros_value
 from debc_ros.core.reference import SinusoidReference
 import numpy as np
 
-__all__ = ['MODES', 'NODES', 'REST_AT_START', 'Run']
+__all__ = ['MODES', 'REST_AT_START', 'Run']
 
 REST_AT_START = (math.pi, 0.0, 1.0, 0.0)
 MODES = ('offline', 'lockstep', 'realtime')
-# The nodes a live run starts, as ROS names them (the recorder takes no run settings).
-NODES = ('plant_simulator', 'trajectory_generator', 'controller')
 _AXES = ('phi', 'ell')
 
 

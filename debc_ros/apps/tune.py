@@ -99,10 +99,6 @@ class TuneSettings:
         self.generations, self.train, self.test = generations, train, test
         self.effort_limits = effort_limits
 
-    @property
-    def problem_delays(self) -> tuple[int, ...]:
-        return tuple(range(tuning.DELAY_STEPS, tuning.DELAY_STEPS + self.extra_delay + 1))
-
     def problem(self) -> tuning.TuningProblem:
         """Give the tuning problem these settings pose: its training arms, rate and margin."""
         return tuning.TuningProblem(tuning.draw_plants(self.train_seed, self.train),
@@ -155,7 +151,7 @@ class TuneSettings:
                          'Latin hypercube start with the default preset as first member',
             'case': tuning.CASE, 'rate': self.rate, 'delay_steps': tuning.DELAY_STEPS,
             'margin': self.margin, 'extra_delay': self.extra_delay,
-            'checked_delays': list(self.problem_delays),
+            'checked_delays': list(tuning.checked_delays(self.extra_delay)),
             'duration': tuning.DURATION, 'transient': tuning.TRANSIENT,
             'error_scales': list(tuning.ERROR_SCALES), 'failure_cost': tuning.FAILURE_COST,
             'variation_factor': tuning.VARIATION_FACTOR,
@@ -282,8 +278,9 @@ def _test_law(engine: _Engine, law: str, gains: dict, settings: TuneSettings) ->
 def run_tune(settings: TuneSettings, output: Path | str, scheduler: str | None = None,
              workers: int | None = None, progress: bool = True) -> dict[str, Any]:
     """Tune every law of settings and write output/tuned.json; returns what it wrote."""
+    problem = settings.problem()
+
     def work(engine: _Engine, tick: Callable[[int, str], None], laws: dict) -> None:
-        problem = settings.problem()
         for law in settings.laws:
             entry = _tune_law(engine, problem, law, settings, lambda n, law=law: tick(n, law))
             entry['test_set'] = _test_law(engine, law, entry['gains'], settings)
@@ -291,7 +288,7 @@ def run_tune(settings: TuneSettings, output: Path | str, scheduler: str | None =
 
     def write(report: dict[str, Any]) -> None:
         report['controllers'] = report.pop('results')
-        report['ideal_variation'] = list(tuning.ideal_variation(settings.rate))
+        report['ideal_variation'] = list(problem.ideal_variation)
         (Path(output) / 'tuned.json').write_text(json.dumps(report, indent=1) + '\n')
 
     return _on_cluster(settings, Path(output), scheduler, workers, progress,

@@ -75,6 +75,11 @@ UNSTABLE = 2.0e3
 CHECK_TIMES = tuple(0.1 * k for k in range(10))
 
 
+def checked_delays(extra_delay: int) -> tuple[int, ...]:
+    """Give the delays (samples) the robust check runs at: DELAY_STEPS and extra_delay more."""
+    return tuple(range(DELAY_STEPS, DELAY_STEPS + extra_delay + 1))
+
+
 def training_run(law: str, gains: Mapping[str, Any] | None = None,
                  plants: Any = TRUE_PARAMETERS, rate: float = RATE) -> Run:
     """Describe the runs a tune costs and checks: the disturbed case with DELAY_STEPS."""
@@ -139,7 +144,7 @@ class TuningProblem:
 
     @property
     def delays(self) -> tuple[int, ...]:
-        return tuple(range(DELAY_STEPS, DELAY_STEPS + self.extra_delay + 1))
+        return checked_delays(self.extra_delay)
 
     def radius(self, law: str, gains: Mapping[str, Any]) -> float:
         """Give the worst robust radius over the checked delays."""

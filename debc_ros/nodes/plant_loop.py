@@ -114,7 +114,6 @@ class PlantLoop:
         if not run.live:
             msg = 'the plant loop runs a live run: give mode lockstep or realtime'
             raise ValueError(msg)
-        self.run = run
         self.limits = run.limits
         self.timeout_action = timeout_action
         self.params = run.arm()
